@@ -11,7 +11,8 @@ import time
 from pathlib import Path
 
 from prvd.demo import demo_dirs
-from prvd.learn import learn, load_effectors
+from prvd.learn import learn
+from prvd.pipeline import load_effectors
 from prvd.program.from_path import program_from_path
 from prvd.sim import StereoRigSpec, generate_demos
 

@@ -15,6 +15,7 @@ from .errors import OutputExistsError as OutputExistsError
 from .errors import PrvdError as PrvdError
 from .errors import SceneError as SceneError
 from .errors import UnknownNameError as UnknownNameError
+from .markers import Grip as Grip
 from .markers import Marker as Marker
 from .markers import MarkerSet as MarkerSet
 from .markers import load_markers as load_markers

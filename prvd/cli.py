@@ -170,14 +170,9 @@ def _run(args: argparse.Namespace) -> int:
                                        overwrite=args.overwrite, progress=not args.quiet)
     stages["track + learn"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    base = None
-    if args.placement == "singular":
-        from .robot.execute import SINGULAR_BASES
+    from .world import robot_base
 
-        if args.robot not in SINGULAR_BASES:
-            raise PrvdError(f"--placement singular is defined for {', '.join(SINGULAR_BASES)}, "
-                            f"not {args.robot}")
-        base = SINGULAR_BASES[args.robot]
+    base = robot_base(args.robot, args.placement)
     report = execute_program(load_program(out / "learn" / "program.prvd"), args.robot, args.task,
                              base=base, learned_path=LearnedPath.load(out / "learn" / "path.npz"),
                              seed=args.seed, where=str(out / "learn" / "program.prvd"),
@@ -216,7 +211,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from .sim.stereo import StereoRigSpec
-    from .sim.tasks import TASKS
+    from .world import TASKS
 
     parser = argparse.ArgumentParser(
         prog="prvd",

@@ -39,3 +39,7 @@ class DatasetError(PrvdError):
 
 class SceneError(PrvdError):
     """A scene cannot be composed or compiled from the given parameters."""
+
+
+class GeometryError(PrvdError, ValueError):
+    """A rotation, quaternion or curve that is not one (a non-orthonormal matrix, say)."""

@@ -1,10 +1,29 @@
-"""The marker set of a glove and its file, ``prvd-markers/1`` (``markers.json``)."""
+"""The marker set of a glove and its file, ``prvd-markers/1`` (``markers.json``).
+
+Besides the markers, the file may describe the glove's *grip*: the two markers a
+two-finger gripper's jaws stand for (thumb and index) and their ``standoff``, how much
+farther apart the two marker centres are than the finger pads they sit on when the pads
+face each other [m]. Learning turns marker distances into gaps between the gripper's pads
+with it, so a program's OPEN and CLOSE apertures are pad gaps and nothing downstream knows
+the glove:
+
+```json
+{"format": "prvd-markers/1",
+ "markers": [{"name": "thumb", "rgb": [220, 30, 30], "radius": 0.010}, ...],
+ "grip": {"markers": ["thumb", "index"], "standoff": 0.0402}}
+```
+
+Without ``grip`` the markers are taken to sit on the pads (standoff 0).
+"""
 
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from .errors import DatasetError, UnknownNameError
 
@@ -30,10 +49,37 @@ class Marker:
 
 
 @dataclass(frozen=True)
+class Grip:
+    """The glove's pinch, as a two-finger gripper sees it.
+
+    Attributes:
+        markers: The two markers on the gripping fingers (thumb, index).
+        standoff: Marker-centre distance minus the gap between the finger pads [m], with the
+            pads facing each other.
+    """
+
+    markers: tuple[str, str] = ("thumb", "index")
+    standoff: float = 0.0
+
+    def pad_gap(self, marker_distance):
+        """The gap between the pads [m] (never below 0) for marker distances [m]."""
+        return np.maximum(np.asarray(marker_distance, dtype=float) - self.standoff, 0.0)
+
+    def to_json(self) -> dict:
+        return {"markers": list(self.markers), "standoff": self.standoff}
+
+
+@dataclass(frozen=True)
 class MarkerSet:
-    """The markers of a glove, in label order: label i (1-based) in a mask is ``markers[i-1]``."""
+    """The markers of a glove, in label order: label i (1-based) in a mask is ``markers[i-1]``.
+
+    Attributes:
+        markers: The markers.
+        grip: The glove's grip (see the module docstring); None if the file gives none.
+    """
 
     markers: tuple[Marker, ...]
+    grip: Grip | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "markers", tuple(self.markers))
@@ -42,6 +88,14 @@ class MarkerSet:
             raise DatasetError("a marker set needs at least one marker")
         if len(set(names)) != len(names):
             raise DatasetError(f"marker names must be unique, got {names}")
+        if self.grip is not None:
+            unknown = [m for m in self.grip.markers if m not in names]
+            if len(self.grip.markers) != 2 or len(set(self.grip.markers)) != 2 or unknown:
+                raise DatasetError(f"grip markers must be two distinct markers of {names}, "
+                                   f"got {list(self.grip.markers)}")
+            if not (math.isfinite(self.grip.standoff) and self.grip.standoff >= 0):
+                raise DatasetError(f"grip standoff must be a finite distance >= 0 in [m], "
+                                   f"got {self.grip.standoff}")
 
     @property
     def names(self) -> list[str]:
@@ -61,7 +115,10 @@ class MarkerSet:
         return iter(self.markers)
 
     def to_json(self) -> dict:
-        return {"format": MARKERS_FORMAT, "markers": [m.to_json() for m in self.markers]}
+        doc = {"format": MARKERS_FORMAT, "markers": [m.to_json() for m in self.markers]}
+        if self.grip is not None:
+            doc["grip"] = self.grip.to_json()
+        return doc
 
     @classmethod
     def from_json(cls, doc: dict, where: str = "markers.json") -> MarkerSet:
@@ -80,7 +137,25 @@ class MarkerSet:
                 out.append(Marker(str(entry["name"]), rgb, radius))
             except (KeyError, TypeError, ValueError) as exc:
                 raise DatasetError(f"{where}: marker {i}: {exc}") from exc
-        return cls(tuple(out))
+        grip = None
+        if "grip" in doc:
+            entry = doc["grip"]
+            try:
+                if not isinstance(entry, dict):
+                    raise TypeError(f"must be an object with markers and standoff, got {entry!r}")
+                pair = entry.get("markers", ["thumb", "index"])
+                if not isinstance(pair, list) or not all(isinstance(n, str) for n in pair):
+                    raise TypeError(f"markers must be a list of two marker names, got {pair!r}")
+                standoff = entry.get("standoff", 0.0)
+                if isinstance(standoff, bool) or not isinstance(standoff, (int, float)):
+                    raise TypeError(f"standoff must be a number in [m], got {standoff!r}")
+                grip = Grip(tuple(pair), float(standoff))
+            except TypeError as exc:
+                raise DatasetError(f"{where}: grip: {exc}") from exc
+        try:
+            return cls(tuple(out), grip)
+        except DatasetError as exc:
+            raise DatasetError(f"{where}: {exc}") from exc
 
 
 def save_markers(markers: MarkerSet, path: str | Path) -> None:

@@ -1,19 +1,77 @@
-"""Stages tied together: ``prvd learn`` from a demo set to a program and its figures."""
+"""Stages tied together: ``prvd learn`` from a demo set to a program and its figures.
+
+This is the one place that runs the vision stage on demand: learning reads tracks only.
+"""
 
 from __future__ import annotations
 
 import json
 import shutil
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
+
 from . import __version__
-from .demo import demo_dirs
-from .errors import OutputExistsError
-from .learn.pipeline import learn, load_effectors
+from .demo import DemoReader, demo_dirs
+from .errors import OutputExistsError, UnknownNameError
+from .learn.effector import EffectorTrajectory
+from .learn.pipeline import effector_from_demo, learn
 from .learn.plots import plot_bundles, plot_speed_profile
 from .program.from_path import program_from_path
 from .program.writer import save_program
+
+TRACK_SOURCES = ("truth", "vision")
+
+
+def load_effectors(
+    demo_dirs: Sequence[str | Path],
+    source: str = "truth",
+    tracks_dir: str | Path | None = None,
+    on_demo: Callable[[int, int], None] | None = None,
+) -> tuple[list[EffectorTrajectory], dict[str, list[np.ndarray]]]:
+    """Gripper trajectories of demo dirs, and the grip markers' paths for their bundles.
+
+    Args:
+        demo_dirs: The demo dirs.
+        source: "truth" (``truth.npz``) or "vision" (tracks; a demo's ``tracks.npz`` if it
+            has one, else tracked now with the default tracker).
+        tracks_dir: Where to write tracks made now (``<name>.npz``); not written when None.
+        on_demo: Called with (demos done, demos in all) after each demo.
+    """
+    if source not in TRACK_SOURCES:
+        raise UnknownNameError("tracks source", source, TRACK_SOURCES)
+    effectors: list[EffectorTrajectory] = []
+    features: dict[str, list[np.ndarray]] = {}
+    for n, d in enumerate(demo_dirs):
+        demo = DemoReader(d)
+        tracks = None
+        if source == "vision":
+            tracks = _tracks_of(demo, tracks_dir)
+        effector, paths = effector_from_demo(demo, tracks)
+        effectors.append(effector)
+        for name, p in paths.items():
+            features.setdefault(name, []).append(p)
+        if on_demo:
+            on_demo(n, len(demo_dirs))
+    return effectors, features
+
+
+def _tracks_of(demo: DemoReader, tracks_dir: str | Path | None):
+    from .tracks import Tracks
+
+    existing = demo.path / "tracks.npz"
+    if existing.is_file():
+        return Tracks.load(existing)
+    from .vision import track_demo
+
+    tracks = track_demo(demo)
+    if tracks_dir is not None:
+        Path(tracks_dir).mkdir(parents=True, exist_ok=True)
+        tracks.save(Path(tracks_dir) / f"{demo.path.name}.npz")
+    return tracks
+
 
 LEARN_OUTPUTS = ("program.prvd", "path.npz", "bundle.npz", "segments.json", "learn.json",
                  "bundle.png", "speed.png", "tracks")

@@ -8,7 +8,8 @@ import pytest
 
 from prvd.cli import main
 from prvd.demo import DemoReader
-from prvd.learn import LearnedPath, learn, load_effectors
+from prvd.learn import LearnedPath, learn
+from prvd.pipeline import load_effectors
 from prvd.program import Close, Curve, Move, MoveS, Open, load_program, parse_program, write_program
 from prvd.program.from_path import program_from_path
 from prvd.sim import StereoRigSpec, generate_demos

@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from prvd import geometry as rot
 from prvd.errors import PrvdError, UnknownNameError
+from prvd.geometry import bezier_points
 from prvd.program import (
     EXPORTERS,
     Close,
@@ -27,7 +29,6 @@ from prvd.program import (
     ProgramValueError,
     Rotate,
     Speed,
-    bezier_points,
     export_program,
     export_rapid,
     export_urscript,
@@ -41,7 +42,6 @@ from prvd.program import (
     segments_for_tolerance,
     write_program,
 )
-from prvd.program import rotation as rot
 from prvd.program.cli import add_subcommands
 from prvd.program.writer import HEADER
 

@@ -4,11 +4,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from prvd.sim import StereoRigSpec, compile_model, compose, get_task
+from prvd.sim import StereoRigSpec, compose_demo_scene
 from prvd.sim.hand import GlovedHand
 from prvd.sim.render import StereoRenderer
-from prvd.sim.scene import SceneSpec, scenes_dir
-from prvd.sim.stereo import rig_from_model, workspace_corners
+from prvd.sim.stereo import rig_from_model
+from prvd.world import compile_model, get_task, scenes_dir, workspace_corners
 
 PIECES = sorted(p for p in scenes_dir().rglob("*.xml"))
 RIG = StereoRigSpec(width=160, height=120)
@@ -29,8 +29,7 @@ def test_every_mjcf_piece_compiles_and_steps(path):
 
 @pytest.mark.parametrize("task", ["pick_place", "stack", None])
 def test_task_scene_steps_one_second_and_renders(task):
-    spec = get_task(task).layout().scene(RIG) if task else SceneSpec(rig=RIG)
-    model = compile_model(compose(spec))
+    model = compile_model(compose_demo_scene(get_task(task).layout() if task else None, RIG))
     data = mujoco.MjData(model)
     hand = GlovedHand(model, data)
     rng = np.random.default_rng(0)
@@ -51,7 +50,7 @@ def test_task_scene_steps_one_second_and_renders(task):
 
 def test_default_rig_sees_the_whole_workspace():
     spec = StereoRigSpec()
-    model = compile_model(compose(SceneSpec(rig=spec)))
+    model = compile_model(compose_demo_scene(None, spec))
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     rig = rig_from_model(model, data, spec.names, spec.width, spec.height)

@@ -3,11 +3,13 @@
 import numpy as np
 import pytest
 
-from prvd.learn import learn, load_effectors
+from prvd.learn import learn
+from prvd.pipeline import load_effectors
 from prvd.program.from_path import program_from_path
-from prvd.robot.execute import DEFAULT_BASES, SINGULAR_BASES, execute_program
+from prvd.robot.execute import execute_program
 from prvd.robot.singular import avoid_singularities, singularity_profile
 from prvd.sim import StereoRigSpec, generate_demos
+from prvd.world import robot_base
 
 
 @pytest.fixture(scope="module")
@@ -19,13 +21,13 @@ def learned(tmp_path_factory):
 
 
 def test_singular_placement_provokes_a_singularity(learned):
-    near = singularity_profile(learned.path, "ur5e", SINGULAR_BASES["ur5e"]).min_sigma
-    default = singularity_profile(learned.path, "ur5e", DEFAULT_BASES["ur5e"]).min_sigma
+    near = singularity_profile(learned.path, "ur5e", robot_base("ur5e", "singular")).min_sigma
+    default = singularity_profile(learned.path, "ur5e", robot_base("ur5e")).min_sigma
     assert near < 0.06 and default > 2 * near, (near, default)
 
 
 def test_bundle_path_keeps_further_from_the_singularity(learned):
-    base = SINGULAR_BASES["ur5e"]
+    base = robot_base("ur5e", "singular")
     path, before, after = avoid_singularities(learned, "ur5e", base)
     assert after.min_sigma > 1.05 * before.min_sigma, (before.min_sigma, after.min_sigma)
     # The new path stays inside the bundle: a path the demonstrations vouch for.

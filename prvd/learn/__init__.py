@@ -9,9 +9,10 @@ from .bundle import TrajectoryBundle as TrajectoryBundle
 from .effector import EffectorTrajectory as EffectorTrajectory
 from .effector import effector_from_tracks as effector_from_tracks
 from .effector import effector_from_truth as effector_from_truth
+from .pipeline import Learned as Learned
 from .pipeline import LearnedPath as LearnedPath
+from .pipeline import effector_from_demo as effector_from_demo
 from .pipeline import learn as learn
-from .pipeline import load_effectors as load_effectors
 from .primitives import Primitive as Primitive
 from .primitives import approximate as approximate
 from .segment import Segmentation as Segmentation

@@ -3,7 +3,8 @@
 Per frame, from the thumb, index and wrist markers:
 
 - TCP: the midpoint of the thumb and index markers, where a parallel gripper's jaws meet;
-- aperture: the distance between the thumb and index markers [m];
+- aperture: the gap between the gripper's pads [m]: the distance between the thumb and index
+  markers less the glove's grip standoff (``markers.json``'s ``grip``, :class:`prvd.Grip`);
 - orientation: a right-handed frame at the TCP whose
   y axis is the closing direction, from the thumb to the index marker;
   x axis is the approach direction, from the wrist towards the TCP, made orthogonal to y;
@@ -17,21 +18,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ..errors import PrvdError
+from ..geometry import matrix_to_quaternion
+from ..markers import Grip
 from ..tracks import LOST, Tracks
-
-REQUIRED = ("thumb", "index", "wrist")
-
-
-def matrix_to_quat(R: np.ndarray) -> np.ndarray:
-    """Quaternions (..., 4) (w, x, y, z), w >= 0, of rotation matrices (..., 3, 3)."""
-    R = np.asarray(R, dtype=float)
-    xyzw = Rotation.from_matrix(R.reshape(-1, 3, 3)).as_quat()
-    q = np.concatenate([xyzw[:, 3:], xyzw[:, :3]], axis=1)
-    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
-    return q.reshape(R.shape[:-2] + (4,))
 
 
 def continuous_quats(q: np.ndarray) -> np.ndarray:
@@ -51,7 +42,7 @@ class EffectorTrajectory:
         time: (F,) in [s].
         position: (F, 3) TCP in the world [m].
         quat: (F, 4) orientation (w, x, y, z).
-        aperture: (F,) thumb–index distance [m].
+        aperture: (F,) gap between the gripper's pads [m].
         valid: (F,) frames where all three markers had an estimate.
     """
 
@@ -68,24 +59,35 @@ class EffectorTrajectory:
 
 
 def effector_from_markers(
-    time: np.ndarray, positions: np.ndarray, names, where: str = ""
+    time: np.ndarray, positions: np.ndarray, names, where: str = "", grip: Grip | None = None
 ) -> EffectorTrajectory:
     """The gripper trajectory from marker positions (F, M, 3) named ``names``.
 
+    Args:
+        time: (F,) frame times [s].
+        positions: (F, M, 3) marker centres in the world [m]; NaN where unknown.
+        names: The M marker names.
+        where: Name of the source in error messages.
+        grip: The glove's grip: which markers are the jaws and their standoff; thumb and
+            index with no standoff when None.
+
     Raises:
-        PrvdError: A required marker (thumb, index, wrist) is missing from ``names``.
+        PrvdError: A required marker (the grip's two and the wrist) is missing from ``names``.
     """
+    grip = grip or Grip()
+    required = (*grip.markers, "wrist")
     names = [str(n) for n in names]
-    missing = [n for n in REQUIRED if n not in names]
+    missing = [n for n in required if n not in names]
     if missing:
-        raise PrvdError(f"{where or 'markers'}: the gripper needs markers {', '.join(REQUIRED)}; "
+        raise PrvdError(f"{where or 'markers'}: the gripper needs markers {', '.join(required)}; "
                         f"missing {', '.join(missing)} (have {', '.join(names)})")
-    thumb, index, wrist = (positions[:, names.index(n)] for n in REQUIRED)
+    thumb, index, wrist = (positions[:, names.index(n)] for n in required)
     tcp = 0.5 * (thumb + index)
     closing = index - thumb
-    aperture = np.linalg.norm(closing, axis=1)
-    valid = np.isfinite(tcp).all(axis=1) & np.isfinite(wrist).all(axis=1) & (aperture > 1e-6)
-    y = closing / np.where(aperture > 0, aperture, 1.0)[:, None]
+    distance = np.linalg.norm(closing, axis=1)
+    aperture = grip.pad_gap(distance)
+    valid = np.isfinite(tcp).all(axis=1) & np.isfinite(wrist).all(axis=1) & (distance > 1e-6)
+    y = closing / np.where(distance > 0, distance, 1.0)[:, None]
     a = tcp - wrist
     x = a - (a * y).sum(axis=1, keepdims=True) * y
     nx = np.linalg.norm(x, axis=1)
@@ -95,16 +97,16 @@ def effector_from_markers(
     R = np.stack([x, y, z], axis=2)  # columns: the frame's axes in the world
     quat = np.full((len(time), 4), np.nan)
     if valid.any():
-        quat[valid] = continuous_quats(matrix_to_quat(R[valid]))
+        quat[valid] = continuous_quats(matrix_to_quaternion(R[valid]))
     return EffectorTrajectory(np.asarray(time, float), tcp, quat, aperture, valid)
 
 
-def effector_from_tracks(tracks: Tracks, where: str = "") -> EffectorTrajectory:
+def effector_from_tracks(tracks: Tracks, where: str = "", grip: Grip | None = None) -> EffectorTrajectory:
     """The gripper trajectory from ``tracks.npz``; frames with a lost marker are invalid."""
     pos = np.where((tracks.status == LOST)[..., None], np.nan, tracks.position)
-    return effector_from_markers(tracks.time, pos, tracks.marker_names, where)
+    return effector_from_markers(tracks.time, pos, tracks.marker_names, where, grip)
 
 
-def effector_from_truth(truth: dict, where: str = "") -> EffectorTrajectory:
+def effector_from_truth(truth: dict, where: str = "", grip: Grip | None = None) -> EffectorTrajectory:
     """The gripper trajectory from ``truth.npz`` marker centres."""
-    return effector_from_markers(truth["time"], truth["markers"], truth["marker_names"], where)
+    return effector_from_markers(truth["time"], truth["markers"], truth["marker_names"], where, grip)

@@ -1,6 +1,7 @@
 """From the demonstrations of a task to one optimal smooth path, its sub-tasks and a program.
 
-1. Each demonstration's gripper trajectory comes from its markers (truth or vision tracks).
+1. Each demonstration's gripper trajectory comes from its markers (``truth.npz`` or a
+   ``tracks.npz``; tracking a demo is the pipeline's job, :mod:`prvd.pipeline`).
 2. The demonstrations are aligned: time-normalised, then dynamic time warping against a
    reference demonstration, so corresponding moments line up. The warped features are the
    TCP velocity and the TCP position about the demonstration's mean (scaled by
@@ -18,7 +19,7 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,6 +27,7 @@ import numpy as np
 
 from ..demo import DemoReader
 from ..errors import PrvdError
+from ..markers import Grip
 from ..tracks import Tracks
 from .align import Alignment, align_demonstrations
 from .bundle import TrajectoryBundle
@@ -33,7 +35,6 @@ from .effector import EffectorTrajectory, effector_from_tracks, effector_from_tr
 from .segment import Segmentation, segment_path
 from .spline import SmoothingSpline, fit_smoothing_spline
 
-TRACK_SOURCES = ("truth", "vision")
 PATH_RATE = 60.0  # [Hz] sampling of the learned path
 ALIGN_POSITION_WEIGHT = 3.0  # [1/s] weight of position against velocity in the warp
 
@@ -41,7 +42,7 @@ ALIGN_POSITION_WEIGHT = 3.0  # [1/s] weight of position against velocity in the 
 @dataclass(frozen=True)
 class LearnedPath:
     """The optimal path: ``time`` (S,) [s], ``position`` (S, 3) [m], ``quat`` (S, 4) (w, x, y, z),
-    ``aperture`` (S,) [m]."""
+    ``aperture`` (S,) gap between the gripper's pads [m]."""
 
     time: np.ndarray
     position: np.ndarray
@@ -101,53 +102,32 @@ def _fill_gaps(e: EffectorTrajectory) -> EffectorTrajectory:
     return EffectorTrajectory(t, fill(e.position), q, np.interp(t, t[v], e.aperture[v]), np.ones_like(v))
 
 
-def load_effectors(
-    demo_dirs: Sequence[str | Path],
-    source: str = "truth",
-    tracks_dir: str | Path | None = None,
-    on_demo: Callable[[int, int], None] | None = None,
-) -> tuple[list[EffectorTrajectory], dict[str, list[np.ndarray]]]:
-    """Gripper trajectories of demo dirs, and the thumb and index paths for their bundles.
+def effector_from_demo(
+    demo: DemoReader, tracks: Tracks | None = None
+) -> tuple[EffectorTrajectory, dict[str, np.ndarray]]:
+    """One demonstration's gripper trajectory (gaps filled), and its grip markers' paths.
 
     Args:
-        demo_dirs: The demo dirs.
-        source: "truth" (``truth.npz``) or "vision" (tracks; a demo's ``tracks.npz`` if it
-            has one, else tracked now with the default tracker).
-        tracks_dir: Where to write tracks made now (``<name>.npz``); not written when None.
+        demo: The demo dir; its ``markers.json`` gives the grip (markers and standoff).
+        tracks: Marker trajectories of the demo (``tracks.npz``); its ``truth.npz`` when None.
+
+    Returns:
+        The trajectory, and per grip marker name the (N, 3) positions [m] of the frames where
+        it was seen.
     """
-    if source not in TRACK_SOURCES:
-        from ..errors import UnknownNameError
-
-        raise UnknownNameError("tracks source", source, TRACK_SOURCES)
-    effectors, features = [], {"thumb": [], "index": []}
-    for n, d in enumerate(demo_dirs):
-        demo = DemoReader(d)
-        if source == "truth":
-            truth = demo.truth()
-            e = effector_from_truth(truth, where=str(demo.path))
-            names, pos = list(truth["marker_names"]), truth["markers"]
-        else:
-            existing = demo.path / "tracks.npz"
-            if existing.is_file():
-                tracks = Tracks.load(existing)
-            else:
-                from ..vision import track_demo
-
-                tracks = track_demo(demo)
-                if tracks_dir is not None:
-                    Path(tracks_dir).mkdir(parents=True, exist_ok=True)
-                    tracks.save(Path(tracks_dir) / f"{demo.path.name}.npz")
-            e = effector_from_tracks(tracks, where=str(demo.path))
-            names, pos = list(tracks.marker_names), tracks.position
-        e = _fill_gaps(e)
-        effectors.append(e)
-        for f in features:
-            p = pos[:, names.index(f)]
-            ok = np.isfinite(p).all(axis=1)
-            features[f].append(p[ok])
-        if on_demo:
-            on_demo(n, len(demo_dirs))
-    return effectors, features
+    grip = demo.markers.grip or Grip()
+    if tracks is None:
+        truth = demo.truth()
+        e = effector_from_truth(truth, where=str(demo.path), grip=grip)
+        names, pos = list(truth["marker_names"]), truth["markers"]
+    else:
+        e = effector_from_tracks(tracks, where=str(demo.path), grip=grip)
+        names, pos = list(tracks.marker_names), tracks.position
+    features = {}
+    for f in grip.markers:
+        p = pos[:, names.index(f)]
+        features[f] = p[np.isfinite(p).all(axis=1)]
+    return _fill_gaps(e), features
 
 
 def learn(

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry import bezier_points
+
 # Orientation change [rad] below which a segment is not a rotation.
 MIN_ROTATION = np.radians(3.0)
 
@@ -40,12 +42,6 @@ class Primitive:
     max_deviation: float
 
 
-def bezier(p0, p1, p2, p3, u: np.ndarray) -> np.ndarray:
-    u = np.asarray(u, float)[:, None]
-    w = 1.0 - u
-    return w**3 * p0 + 3 * w**2 * u * p1 + 3 * w * u**2 * p2 + u**3 * p3
-
-
 def _chord_params(points: np.ndarray) -> np.ndarray:
     d = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
     return d / d[-1] if d[-1] > 0 else np.linspace(0.0, 1.0, len(points))
@@ -64,10 +60,10 @@ def fit_bezier(points: np.ndarray, rounds: int = 4) -> tuple[np.ndarray, float]:
         A = np.stack([a1, a2], axis=1)
         ctrl, *_ = np.linalg.lstsq(A, rhs, rcond=None)
         # Parameter correction: each sample's nearest point on the current curve.
-        curve = bezier(p0, ctrl[0], ctrl[1], p3, dense)
+        curve = bezier_points(np.stack([p0, ctrl[0], ctrl[1], p3]), dense)
         u = dense[np.argmin(np.linalg.norm(points[:, None] - curve[None], axis=2), axis=1)]
         u = np.maximum.accumulate(u)
-    curve = bezier(p0, ctrl[0], ctrl[1], p3, np.linspace(0.0, 1.0, 400))
+    curve = bezier_points(np.stack([p0, ctrl[0], ctrl[1], p3]), np.linspace(0.0, 1.0, 400))
     deviation = float(np.linalg.norm(points[:, None] - curve[None], axis=2).min(axis=1).max())
     return ctrl, deviation
 
@@ -118,7 +114,7 @@ def primitive_path(prim: Primitive, start: np.ndarray, n: int = 100) -> np.ndarr
     """Positions (n, 3) along a primitive that starts at ``start``."""
     u = np.linspace(0.0, 1.0, n)
     if prim.kind == "curve":
-        return bezier(start, prim.controls[0], prim.controls[1], prim.end, u)
+        return bezier_points(np.stack([start, prim.controls[0], prim.controls[1], prim.end]), u)
     if prim.kind == "rotate":
         return np.repeat(start[None], n, axis=0)
     return start + u[:, None] * (prim.end - start)

@@ -3,7 +3,6 @@
 The grammar of the text is documented in :mod:`prvd.program.grammar`.
 """
 
-from .bezier import bezier_points as bezier_points
 from .bezier import sample_bezier as sample_bezier
 from .bezier import segments_for_tolerance as segments_for_tolerance
 from .commands import COMMANDS as COMMANDS

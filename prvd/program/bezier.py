@@ -1,4 +1,5 @@
-"""Cubic Bézier curves of CURVE commands: evaluation and flattening into straight segments."""
+"""Cubic Bézier curves of CURVE commands flattened into straight segments (the curves
+themselves are :func:`prvd.geometry.bezier_points`)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import math
 
 import numpy as np
 
+from ..geometry import bezier_points
 from .errors import ProgramValueError
 
 # Chord tolerance of sampled curves in [m]: the polyline stays within 1 mm of the curve.
@@ -13,22 +15,6 @@ DEFAULT_CHORD_TOLERANCE = 1e-3
 # Cap on the segments of one curve. Wang's bound never needs it at the default tolerance for
 # curves inside the format's ±10 m box (that needs at most ~250), but it bounds the output.
 MAX_SEGMENTS = 256
-
-
-def bezier_points(control: np.ndarray, s: np.ndarray | float) -> np.ndarray:
-    """Points of the cubic Bézier with control points P0..P3 at parameters ``s``.
-
-    Args:
-        control: (4, 3) control points P0, P1, P2, P3 in [m].
-        s: Parameter(s) in [0, 1].
-
-    Returns:
-        (..., 3) points ``(1-s)^3 P0 + 3(1-s)^2 s P1 + 3(1-s) s^2 P2 + s^3 P3``.
-    """
-    P = np.asarray(control, dtype=float)
-    s = np.asarray(s, dtype=float)[..., None]
-    u = 1.0 - s
-    return u**3 * P[0] + 3 * u**2 * s * P[1] + 3 * u * s**2 * P[2] + s**3 * P[3]
 
 
 def segments_for_tolerance(control: np.ndarray, tolerance: float = DEFAULT_CHORD_TOLERANCE) -> int:

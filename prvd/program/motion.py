@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import rotation
+from .. import geometry
 from .bezier import DEFAULT_CHORD_TOLERANCE, sample_bezier
 from .commands import DEFAULT_SPEED, Close, Curve, Delay, Gripper, Move, MoveS, Rotate, Speed
 from .errors import ProgramValueError
@@ -128,7 +128,7 @@ def resolve_motions(program: Program, chord_tolerance: float = DEFAULT_CHORD_TOL
             s, points = sample_bezier(control, chord_tolerance)
             for j, (s_j, p_j) in enumerate(zip(s, points)):
                 last = j == len(s) - 1
-                target = command.pose if last else Pose.from_quaternion(p_j, rotation.slerp(q0, q1, s_j))
+                target = command.pose if last else Pose.from_quaternion(p_j, geometry.slerp(q0, q1, s_j))
                 out.append(LinearMotion(target, speed, k, "CURVE", via=not last))
             current = command.pose
         else:  # pragma: no cover - Program admits only the commands above

@@ -8,7 +8,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from . import rotation
+from .. import geometry
+from ..errors import GeometryError
 from .errors import ProgramValueError
 
 
@@ -16,7 +17,7 @@ from .errors import ProgramValueError
 class Pose:
     """Position in [m] and extrinsic X-Y-Z roll-pitch-yaw in [rad] of a frame in the world.
 
-    ``R_world_tool = Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (see :mod:`prvd.program.rotation`).
+    ``R_world_tool = Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (see :mod:`prvd.geometry`).
 
     Attributes:
         x: Position along world x in [m].
@@ -62,7 +63,11 @@ class Pose:
             ProgramValueError: ``R`` is not a rotation matrix.
         """
         x, y, z = _position(position)
-        return cls(x, y, z, *rotation.matrix_to_rpy(R))
+        try:
+            rpy = geometry.matrix_to_rpy(R)
+        except GeometryError as exc:
+            raise ProgramValueError(str(exc)) from None
+        return cls(x, y, z, *rpy)
 
     @classmethod
     def from_quaternion(cls, position: Sequence[float], q: Sequence[float]) -> Pose:
@@ -71,7 +76,14 @@ class Pose:
         Raises:
             ProgramValueError: ``q`` is not 4 finite numbers of non-zero norm.
         """
-        return cls.from_matrix(position, rotation.quaternion_to_matrix(np.asarray(q, dtype=float)))
+        q = np.asarray(q, dtype=float)
+        if q.shape != (4,):
+            raise ProgramValueError(f"a quaternion is 4 finite numbers (w, x, y, z), got {q.tolist()}")
+        try:
+            R = geometry.quaternion_to_matrix(q)
+        except GeometryError as exc:
+            raise ProgramValueError(str(exc)) from None
+        return cls.from_matrix(position, R)
 
     @classmethod
     def from_transform(cls, T: np.ndarray) -> Pose:
@@ -97,15 +109,15 @@ class Pose:
 
     def to_matrix(self) -> np.ndarray:
         """(3, 3) rotation matrix ``R_world_tool``."""
-        return rotation.rpy_to_matrix(*self.rpy)
+        return geometry.rpy_to_matrix(*self.rpy)
 
     def to_quaternion(self) -> np.ndarray:
         """(4,) unit quaternion (w, x, y, z) with w >= 0."""
-        return rotation.rpy_to_quaternion(*self.rpy)
+        return geometry.rpy_to_quaternion(*self.rpy)
 
     def to_rotation_vector(self) -> np.ndarray:
         """(3,) rotation vector (axis times angle in [rad]), as UR's ``p[x, y, z, rx, ry, rz]``."""
-        return rotation.quaternion_to_rotation_vector(self.to_quaternion())
+        return geometry.quaternion_to_rotation_vector(self.to_quaternion())
 
     def to_transform(self) -> np.ndarray:
         """(4, 4) homogeneous transform ``T_world_tool``."""

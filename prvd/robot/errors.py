@@ -8,7 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..errors import PrvdError
-from ..program.rotation import matrix_to_rpy
+from ..geometry import matrix_to_rpy
 
 
 class RobotError(PrvdError):
@@ -43,7 +43,7 @@ class UnreachablePose(RobotError):
         pose: The pose as given: ``(position [m], rpy [deg])`` or a 4x4 ``T_world_tool``.
         position: Position of the pose in the world in [m], shape (3,).
         rpy_deg: Extrinsic X-Y-Z roll, pitch, yaw of the pose in [deg], shape (3,), as
-            ``*.prvd`` text writes them (:mod:`prvd.program.rotation`).
+            ``*.prvd`` text writes them (:mod:`prvd.geometry`).
         reason: Why it is out of reach, without the location (``"IK stopped ..."``).
         robot: Name of the arm.
         where: Program file (or other source) the pose came from, or None.

@@ -17,8 +17,8 @@ import mink
 import mujoco
 import numpy as np
 
-from ..program.errors import ProgramValueError
-from ..program.rotation import check_rotation_matrix
+from ..errors import GeometryError
+from ..geometry import check_rotation_matrix
 from .errors import RobotError, UnreachablePose, location_prefix
 
 # Levenberg-Marquardt damping of the frame task, scaled by the squared task error (mink's
@@ -252,6 +252,6 @@ def _check_target(target_pos: np.ndarray, target_R: np.ndarray, where: str | Non
         raise RobotError(f"{at}a target position is 3 finite numbers in [m], got shape {target_pos.shape}")
     try:
         target_R = check_rotation_matrix(target_R)
-    except ProgramValueError as error:
+    except GeometryError as error:
         raise RobotError(f"{at}target orientation: {error}") from None
     return target_pos, target_R

@@ -16,13 +16,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 
+from ..geometry import quaternion_to_matrix
 from ..learn.pipeline import Learned, LearnedPath
-from ..program import rotation
 from .errors import UnreachablePose
-from .execute import R_PROGRAM_TOOL, _Planner
+from .planner import R_PROGRAM_TOOL, Planner
 
 
 @dataclass(frozen=True)
@@ -40,22 +39,20 @@ class SingularityProfile:
 
 
 def _tool_R(quat: np.ndarray) -> np.ndarray:
-    return rotation.quaternion_to_matrix(quat) @ R_PROGRAM_TOOL
+    return quaternion_to_matrix(quat) @ R_PROGRAM_TOOL
 
 
-def _sigma_at(planner: _Planner, q: np.ndarray, p: np.ndarray, R: np.ndarray) -> tuple[float, np.ndarray]:
+def _sigma_at(planner: Planner, q: np.ndarray, p: np.ndarray, R: np.ndarray) -> tuple[float, np.ndarray]:
     try:
         q = planner.ik(q, p, R, 0)
     except UnreachablePose:
         return 0.0, q
-    planner.data.qpos[planner.arm.qpos_adr] = q
-    mujoco.mj_forward(planner.model, planner.data)
-    return planner.arm.min_singular_value(), q
+    return planner.min_singular_value(q), q
 
 
 def singularity_profile(path: LearnedPath, robot: str, base=None, step: int = 4) -> SingularityProfile:
     """Checks every ``step``-th sample of ``path`` for ``robot`` at ``base``."""
-    planner = _Planner(robot, base, 0.002, "path")
+    planner = Planner(robot, base, 0.002, "path")
     q = np.array(planner.spec.home)
     index = np.arange(0, len(path.time), step)
     sigma, reachable = [], []
@@ -86,7 +83,7 @@ def avoid_singularities(
     low = before.index[before.sigma < threshold]
     if not len(low):
         return learned.path, before, before
-    planner = _Planner(robot, base, 0.002, "path")
+    planner = Planner(robot, base, 0.002, "path")
     picks = low[np.linspace(0, len(low) - 1, min(max_constraints, len(low))).round().astype(int)]
     s_ref = learned.alignment.s_ref
     constraints = []

@@ -25,11 +25,12 @@ from ..demo import DEMO_FORMAT, demo_dirs, frame_name, write_json
 from ..errors import OutputExistsError, PrvdError
 from ..markers import save_markers
 from ..rig import save_rig
+from ..world import compile_model, get_task
 from .hand import GlovedHand, glove_markers, grip_poses
 from .render import StereoRenderer, fully_visible, sphere_image_axes
-from .scene import compile_model, compose
+from .scene import compose_demo_scene
+from .scripts import PHASES, script_for
 from .stereo import StereoRigSpec, rig_from_model
-from .tasks import PHASES, get_task
 
 VIDEO_FORMATS = ("png", "mp4")
 # A marker counts as visible in a view when its mask covers at least this many pixels.
@@ -130,13 +131,12 @@ def _write_demo(
     tmp: Path, task_name: str, seed: int, rig: StereoRigSpec, fps: float, video: str,
     on_frame: Callable[[int, int], None] | None,
 ) -> dict:
-    task = get_task(task_name)
-    layout = task.layout()
-    model = compile_model(compose(layout.scene(rig)))
+    layout = get_task(task_name).layout()
+    model = compile_model(compose_demo_scene(layout, rig))
     data = mujoco.MjData(model)
     hand = GlovedHand(model, data)
     rng = np.random.default_rng(seed)
-    script = task.script(layout, hand, rng)
+    script = script_for(task_name)(layout, hand, rng)
 
     substeps = max(1, math.ceil(1.0 / (fps * 0.002)))
     model.opt.timestep = 1.0 / (fps * substeps)
@@ -232,9 +232,7 @@ def _write_demo(
         writer.close()
         renderer.close()
 
-    k_obj = object_names.index(layout.manipulated)
-    bottom = truth["objects"][-1, k_obj, :3] - [0.0, 0.0, layout.object_size[2] / 2]
-    placement_error = float(np.linalg.norm(bottom - truth["goal"]))
+    placement_error = layout.placement_error(truth["objects"][-1, object_names.index(layout.manipulated), :3])
     np.savez_compressed(tmp / "truth.npz", **truth)
     meta = {
         "format": DEMO_FORMAT,
@@ -286,7 +284,7 @@ def generate_demo(
         UnknownNameError: Unknown task.
         OutputExistsError: ``out`` exists and ``overwrite`` is False.
     """
-    get_task(task)
+    script_for(task)
     if video not in VIDEO_FORMATS:
         raise PrvdError(f"unknown view format {video!r}; valid: {', '.join(VIDEO_FORMATS)}")
     if fps <= 0:
@@ -364,7 +362,7 @@ def generate_demos(
     Returns:
         Paths of the demo dirs written.
     """
-    get_task(task)
+    script_for(task)
     if video not in VIDEO_FORMATS:
         raise PrvdError(f"unknown view format {video!r}; valid: {', '.join(VIDEO_FORMATS)}")
     if demos < 1:

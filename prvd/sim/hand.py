@@ -20,8 +20,12 @@ import mujoco
 import numpy as np
 
 from ..errors import UnknownNameError
-from ..markers import Marker, MarkerSet
+from ..markers import Grip, Marker, MarkerSet
+from ..world import scenes_dir
 from .scene import HAND_PREFIX, HAND_TARGET
+
+# Pad gap [m] at which the grip's standoff is measured: the 35 mm blocks of the tasks.
+GRIP_CALIBRATION_GAP = 0.035
 
 FINGERS = ("index", "middle", "ring", "little")
 FINGER_JOINTS = ("mcp", "pip", "dip")
@@ -80,17 +84,34 @@ def grip_poses(grip: str, closures: np.ndarray) -> np.ndarray:
 
 
 def glove_markers() -> MarkerSet:
-    """The glove's marker set, read from ``scenes/hand/hand.xml`` (colour and radius)."""
-    from .scene import scenes_dir
+    """The glove's marker set, read from ``scenes/hand/hand.xml``: colour and radius of each
+    marker, and the grip's standoff.
 
-    spec = mujoco.MjSpec.from_file(str(scenes_dir() / "hand" / "hand.xml"))
-    model = spec.compile()
+    The standoff (thumb–index marker distance minus pad gap) grows from 33 mm with the hand
+    wide open to 41 mm near a full pinch; it is taken where the pads are
+    ``GRIP_CALIBRATION_GAP`` apart, the width of the blocks the tasks grasp, so that a learned
+    aperture is right where the grasp happens.
+    """
+    model = mujoco.MjSpec.from_file(str(scenes_dir() / "hand" / "hand.xml")).compile()
     markers = []
     for name, geom in MARKER_GEOMS.items():
         g = model.geom(geom)
         rgba = model.mat_rgba[g.matid[0]] if g.matid[0] >= 0 else g.rgba
         markers.append(Marker(name, tuple(int(round(255 * c)) for c in rgba[:3]), float(g.size[0])))
-    return MarkerSet(tuple(markers))
+    data = mujoco.MjData(model)
+    joint_qpos = np.array([model.joint(j).qposadr[0] for j in JOINTS])
+    marker_ids = [model.geom(MARKER_GEOMS[n]).id for n in ("thumb", "index")]
+    tip_ids = [model.site(n).id for n in ("thumb_tip", "index_tip")]
+    distances, gaps = [], []
+    for c in np.linspace(0.0, 1.0, 201):
+        data.qpos[joint_qpos] = grip_pose("pinch", c)
+        mujoco.mj_kinematics(model, data)
+        distances.append(np.linalg.norm(np.subtract(*data.geom_xpos[marker_ids])))
+        gaps.append(np.linalg.norm(np.subtract(*data.site_xpos[tip_ids])))
+    distances, gaps = np.array(distances), np.array(gaps)
+    order = np.argsort(gaps)
+    standoff = float(np.interp(GRIP_CALIBRATION_GAP, gaps[order], (distances - gaps)[order]))
+    return MarkerSet(tuple(markers), Grip(("thumb", "index"), round(standoff, 5)))
 
 
 @dataclass(frozen=True)
@@ -112,7 +133,7 @@ class GlovedHand:
     """Handle on the hand inside a compiled scene.
 
     Args:
-        model: A model composed by :func:`prvd.sim.scene.compose`.
+        model: A model composed by :func:`prvd.sim.scene.compose_demo_scene`.
         data: Its data.
     """
 

@@ -11,17 +11,6 @@ import numpy as np
 from ..errors import SceneError
 from ..rig import Camera, StereoRig, intrinsics_from_fovy
 
-# The workspace the default rig must see whole: the central 0.6 m x 0.4 m of the table and
-# 0.3 m above it, in the world frame [m].
-WORKSPACE_MIN = np.array([-0.30, -0.20, 0.0])
-WORKSPACE_MAX = np.array([0.30, 0.20, 0.30])
-
-
-def workspace_corners() -> np.ndarray:
-    """The 8 corners (8, 3) of the workspace box in [m]."""
-    idx = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
-    return np.where(idx == 0, WORKSPACE_MIN, WORKSPACE_MAX)
-
 
 @dataclass(frozen=True)
 class StereoRigSpec:

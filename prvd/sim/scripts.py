@@ -1,4 +1,4 @@
-"""Scripted human demonstrations of manipulation tasks.
+"""Scripted human demonstrations of the world's tasks (:mod:`prvd.world.tasks`).
 
 A task is a sequence of phases, the ones the paper reads off its Fig. 6: start of motion,
 preshaping (low speed), approach (high speed), pregrasp (low speed), fine adjustment (very
@@ -22,10 +22,10 @@ import mujoco
 import numpy as np
 
 from ..errors import UnknownNameError
+from ..geometry import Bezier, quaternion_to_matrix, slerp
+from ..world import TaskLayout, get_task
 from .hand import GlovedHand
-from .profiles import Bezier, minimum_jerk, quat_to_mat, quintic_scaling, slerp
-from .scene import ObjectPlacement, SceneSpec
-from .stereo import StereoRigSpec
+from .profiles import minimum_jerk, quintic_scaling
 
 PHASES = (
     "start",
@@ -171,7 +171,7 @@ class Script:
         if with_tremor:
             amp, freq, phase = self.tremor
             tcp += (amp * np.sin(2 * np.pi * freq * times[:, None, None] + phase)).sum(axis=2)
-        wrist = tcp - quat_to_mat(quat) @ self.tcp_in_wrist
+        wrist = tcp - quaternion_to_matrix(quat) @ self.tcp_in_wrist
         return tcp, quat, closure, wrist
 
     def tcp(self, t: float, with_tremor: bool = True) -> np.ndarray:
@@ -192,56 +192,7 @@ class Script:
         return wrist[0], quat[0]
 
 
-@dataclass(frozen=True)
-class TaskLayout:
-    """Where the objects of a task are and where the manipulated one must end up.
-
-    Attributes:
-        objects: Objects of the scene.
-        targets: Target pads drawn on the table (name, position [m]).
-        manipulated: Name of the object the hand moves.
-        object_size: Full size (3,) of the manipulated object in [m].
-        goal: Where the centre of the manipulated object's bottom face must end [m].
-    """
-
-    objects: tuple[ObjectPlacement, ...]
-    targets: tuple[tuple[str, tuple[float, float, float]], ...]
-    manipulated: str
-    object_size: tuple[float, float, float]
-    goal: tuple[float, float, float]
-
-    def scene(self, rig: StereoRigSpec) -> SceneSpec:
-        return SceneSpec(objects=self.objects, targets=self.targets, rig=rig)
-
-
-BLOCK = (0.035, 0.035, 0.04)
-
-
-def _pick_place_layout() -> TaskLayout:
-    return TaskLayout(
-        objects=(ObjectPlacement("block", "block", (-0.12, -0.03, BLOCK[2] / 2)),),
-        targets=(("goal", (0.13, 0.07, 0.0)),),
-        manipulated="block",
-        object_size=BLOCK,
-        goal=(0.13, 0.07, 0.0),
-    )
-
-
-def _stack_layout() -> TaskLayout:
-    base = (0.11, 0.05, 0.02)
-    return TaskLayout(
-        objects=(
-            ObjectPlacement("block", "block", (-0.11, -0.05, BLOCK[2] / 2)),
-            ObjectPlacement("base", "base_block", base),
-        ),
-        targets=(),
-        manipulated="block",
-        object_size=BLOCK,
-        goal=(base[0], base[1], 0.04),
-    )
-
-
-def _script_transfer(layout: TaskLayout, hand: GlovedHand, rng: np.random.Generator) -> Script:
+def script_transfer(layout: TaskLayout, hand: GlovedHand, rng: np.random.Generator) -> Script:
     """Reach, pinch, carry and put down the manipulated object: the script of both tasks."""
     obj = next(o for o in layout.objects if o.name == layout.manipulated)
     width = layout.object_size[1]
@@ -314,31 +265,20 @@ def _script_transfer(layout: TaskLayout, hand: GlovedHand, rng: np.random.Genera
     )
 
 
-@dataclass(frozen=True)
-class Task:
-    """A task: its layout and the script of one demonstration."""
+# A task's script: one demonstration drawn from the seeded generator.
+ScriptFn = Callable[[TaskLayout, GlovedHand, np.random.Generator], Script]
 
-    name: str
-    description: str
-    layout: Callable[[], TaskLayout]
-    script: Callable[[TaskLayout, GlovedHand, np.random.Generator], Script]
-
-
-TASKS: dict[str, Task] = {
-    "pick_place": Task(
-        "pick_place", "pick the block up and put it on the target pad",
-        _pick_place_layout, _script_transfer,
-    ),
-    "stack": Task(
-        "stack", "pick the small block up and stack it on the base block",
-        _stack_layout, _script_transfer,
-    ),
+# The demonstrator's script of each task of :data:`prvd.world.TASKS`.
+SCRIPTS: dict[str, ScriptFn] = {
+    "pick_place": script_transfer,
+    "stack": script_transfer,
 }
 
 
-def get_task(name: str) -> Task:
-    """The task called ``name``; raises :class:`UnknownNameError` listing the valid ones."""
+def script_for(task: str) -> ScriptFn:
+    """The script of ``task``; raises :class:`UnknownNameError` listing the scripted tasks."""
+    get_task(task)
     try:
-        return TASKS[name]
+        return SCRIPTS[task]
     except KeyError:
-        raise UnknownNameError("task", name, TASKS) from None
+        raise UnknownNameError("scripted task", task, SCRIPTS) from None
