@@ -1,10 +1,12 @@
-"""prvd.program: poses, the *.prvd grammar (parse, write, round trip, errors), exporters, CLI."""
+"""prvd.program: poses, the *.prvd grammar (parse, write, round trip, errors), programs from
+learned paths, exporters, CLI."""
 
 import argparse
 import json
 import math
 import random
 import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -19,6 +21,7 @@ from prvd.program import (
     Curve,
     Delay,
     ExportError,
+    Gripper,
     Move,
     MoveS,
     Open,
@@ -43,6 +46,8 @@ from prvd.program import (
     write_program,
 )
 from prvd.program.cli import add_subcommands
+from prvd.program.from_path import program_from_path, task_end
+from prvd.program.numbers import RESOLUTION
 from prvd.program.writer import HEADER
 
 # ---------------------------------------------------------------- orientation and Pose
@@ -190,6 +195,8 @@ def test_parse_reads_every_command_in_si_units():
         Curve((0.4, 0, 0.3), (0.4, 0.2, 0.3), Pose(0.4, 0.2, 0.2, 0, 0, yaw)),
     )
     assert Open(0.08) != Close(0.08)
+    # The comment on a command's line stays with it; those alone or after PROGRAM do not.
+    assert program.comments == (None, None, None, "tabs, signs, bare fractions") + (None,) * 4
 
 
 def test_writer_is_canonical():
@@ -199,7 +206,7 @@ PROGRAM Demo_1
 SPEED 0.1
 OPEN 0.08
 MOVE 0.4 0 0.3 0 0 90
-MOVES 0.4 0 0.2 0 0 90
+MOVES 0.4 0 0.2 0 0 90  # tabs, signs, bare fractions
 CLOSE 0.02
 DELAY 0.5
 ROTATE 0 0 0
@@ -218,6 +225,45 @@ def test_the_grammar_docstring_example_parses():
         "SPEED", "OPEN", "MOVE", "MOVES", "CLOSE", "DELAY", "MOVES", "CURVE", "ROTATE", "OPEN"]
 
 
+def test_numbers_are_written_to_the_resolution_of_their_unit():
+    pose = Pose.from_degrees(0.0138391942825, -0.1616747786, 10.0, -159.6673340812, 61.8333823775, 1e-9)
+    program = Program("p", [Move(pose), Speed(0.07712345), Open(0.0295012), Delay(0.50049),
+                            Speed(0.000149), Close(4e-6)])
+    assert write_program(program).splitlines()[3:] == [
+        "MOVE 0.01384 -0.16167 10 -159.667 61.833 0",
+        "SPEED 0.0771", "OPEN 0.0295", "DELAY 0.5", "SPEED 0.0001", "CLOSE 0"]
+    assert "0.01 mm" in HEADER and "0.001 deg" in HEADER and "0.1 mm/s" in HEADER and "1 ms" in HEADER
+    # No "-0": a negative number that rounds to zero is written 0.
+    tiny = Program(None, [Move(Pose(-4e-6, -1e-12, 0, math.radians(-4e-4), 0, -1e-15))])
+    assert write_program(tiny).splitlines()[-1] == "MOVE 0 0 0 0 0 0"
+    assert program_to_json(program)[2] == {"command": "SPEED", "v": 0.0771}  # after PROGRAM, MOVE
+
+
+def test_comments_round_trip_and_stay_beside_the_commands():
+    text = HEADER + "\n" + """\
+MOVE 0.4 0 0.3 180 0 90  # reach
+OPEN 0.08
+MOVES 0.4 0 0.2 180 0 90  # a # inside, and trailing spaces
+"""
+    program = parse_program(text.replace("spaces\n", "spaces \t \r\n").replace("  # reach", "\t#reach"))
+    assert program.comments == ("reach", None, "a # inside, and trailing spaces")
+    assert write_program(program) == text
+    assert program.commands == parse_program(text.replace("# reach", "")).commands  # commands ignore them
+    assert program != parse_program(text.replace("# reach", ""))  # the program does not
+    assert list(program.annotated())[0] == (program.commands[0], "reach")
+    assert program_to_json(program)[0]["comment"] == "reach" and "comment" not in program_to_json(program)[1]
+    assert Program(None, [Open(0.1)], comments=["  "]).comments == (None,)
+    assert Program(None, [Open(0.1)]).comments == (None,)
+    with pytest.raises(ProgramValueError, match="2 comments for 1 commands"):
+        Program(None, [Open(0.1)], comments=["a", "b"])
+    with pytest.raises(ProgramValueError, match="comment 0 has a line break"):
+        Program(None, [Open(0.1)], comments=["a\nMOVE 0 0 0 0 0 0"])
+    with pytest.raises(ProgramValueError, match="comment 0 must be a string or None"):
+        Program(None, [Open(0.1)], comments=[3])
+    # Exporters read the commands alone: a comment changes nothing in their output.
+    assert export_urscript(program) == export_urscript(Program(None, program.commands))
+
+
 def _random_program(rng: random.Random) -> Program:
     def pos():
         return rng.choice([rng.uniform(-10, 10), rng.uniform(-1, 1), 10.0, -10.0, 0.0, 1e-7])
@@ -233,7 +279,7 @@ def _random_program(rng: random.Random) -> Program:
     for _ in range(30):
         kind = rng.randrange(7)
         if kind == 0:
-            commands.append(Speed(rng.choice([rng.uniform(1e-6, 10), 10.0, 1e-300, 0.25])))
+            commands.append(Speed(rng.choice([rng.uniform(1e-4, 10), 10.0, 1e-4, 0.000149, 0.25])))
         elif kind == 1:
             commands.append(rng.choice([Open, Close])(rng.choice([rng.uniform(0, 1), 0.0, 1.0])))
         elif kind == 2:
@@ -243,18 +289,20 @@ def _random_program(rng: random.Random) -> Program:
         elif kind == 4:
             commands.append(Rotate(ang(), ang(), ang()))
         else:
-            commands.append(Delay(rng.choice([rng.uniform(0, 100), 0.0, 3600.0])))
-    return Program(rng.choice([None, "p", "_x9"]), commands)
+            commands.append(Delay(rng.choice([rng.uniform(0, 100), 0.0, 3600.0, 0.0005])))
+    comments = [rng.choice([None, "grasp", " # two  words ", "", "naïve ünïcode"]) for _ in commands]
+    return Program(rng.choice([None, "p", "_x9"]), commands, comments=comments)
 
 
-def _close(a: Program, b: Program) -> bool:
-    if a.name != b.name or len(a.commands) != len(b.commands):
+def _within_resolution(a: Program, b: Program) -> bool:
+    """Whether ``a`` is ``b`` with every number within half a step of the text's resolution."""
+    if a.name != b.name or a.comments != b.comments or len(a.commands) != len(b.commands):
         return False
     for ca, cb in zip(a.commands, b.commands):
         if type(ca) is not type(cb):
             return False
-        for x, y in zip(ca.args(), cb.args()):
-            if not math.isclose(x, y, rel_tol=1e-11, abs_tol=1e-12):
+        for x, y, unit in zip(ca.args(), cb.args(), ca.arg_units):
+            if abs(x - y) > 0.5 * RESOLUTION[unit] * (1 + 1e-9) + 1e-12:
                 return False
     return True
 
@@ -266,8 +314,9 @@ def test_round_trip_is_exact_after_one_write():
         text = write_program(program)
         parsed = parse_program(text)
         assert write_program(parsed) == text
-        assert _close(parsed, program)
-        assert parse_program(write_program(parsed)) == parsed  # text-born programs come back exactly
+        assert parsed == program.rounded()  # what is written comes back exactly
+        assert _within_resolution(parsed, program)
+        assert parsed.rounded() == parsed and parse_program(write_program(parsed)) == parsed
 
 
 def test_load_and_save(tmp_path):
@@ -277,6 +326,76 @@ def test_load_and_save(tmp_path):
     assert loaded == program and loaded.source == path
     (tmp_path / "bom.prvd").write_bytes(b"\xef\xbb\xbfMOVE 0 0 0 0 0 0\r\n")
     assert load_program(tmp_path / "bom.prvd").commands == (Move(Pose(0, 0, 0)),)
+
+
+# ---------------------------------------------------------------- programs from learned paths
+
+
+@pytest.fixture(scope="module")
+def learned_run(tmp_path_factory):
+    """``prvd learn`` on four pick_place demos from truth (tiny images: truth needs none)."""
+    from prvd.pipeline import learn_to_folder
+    from prvd.sim import StereoRigSpec, generate_demos
+
+    root = tmp_path_factory.mktemp("learned")
+    dirs = generate_demos("pick_place", demos=4, seed=3, out=root / "set",
+                          rig=StereoRigSpec(width=64, height=48), progress=False)
+    _, learned = learn_to_folder(dirs[0].parent, root / "run")
+    return root / "run", learned
+
+
+def _runs(labels):
+    """``labels`` with consecutive repeats merged: reach, reach, approach -> reach, approach."""
+    return [lab for k, lab in enumerate(labels) if k == 0 or labels[k - 1] != lab]
+
+
+def test_learned_program_is_commented_with_its_sub_tasks(learned_run):
+    out, learned = learned_run
+    segments = learned.segmentation.segments
+    written = load_program(out / "program.prvd")
+    program, report = program_from_path(learned.path, learned.segmentation, name=written.name)
+    assert written == program  # the file holds the program, comments and all
+    assert program.rounded() == program  # so the report measured the program as written
+    assert report.rms_deviation <= report.tolerance
+    # Every command carries its sub-task, in the order of the segments (speed.png).
+    assert None not in program.comments
+    runs = iter(_runs([s.label for s in segments]))
+    assert all(label in runs for label in _runs(list(program.comments)))  # a subsequence
+    annotated = [(c.keyword, label) for c, label in program.annotated()]
+    assert ("CLOSE", "grasp") in annotated and ("OPEN", "release") in annotated
+    assert [c.keyword for c, label in program.annotated() if label in ("grasp", "release")
+            and isinstance(c, Gripper)] == ["CLOSE", "OPEN"]
+
+
+def test_learned_program_ends_without_the_hand_relaxing(learned_run):
+    _, learned = learned_run
+    seg = learned.segmentation
+    # The glove's fingers relax during the retreat, after the release: the segmentation sees
+    # a gripper event there, which is no step of the task.
+    relaxing = [e for e in seg.events if 0.5 * (e.t_start + e.t_end) > task_end(seg)]
+    assert relaxing and seg.segments[-1].label in ("retreat", "rest")
+    program, report = program_from_path(learned.path, seg)
+    assert report.relaxing_events == len(relaxing)
+    commands = program.commands
+    last_motion = max(k for k, c in enumerate(commands) if isinstance(c, (Move, MoveS, Curve, Rotate)))
+    assert not any(isinstance(c, Gripper) for c in commands[last_motion + 1:]), program.to_text()
+    # The task's gripper steps stay: the first OPEN, one per event up to the release.
+    assert sum(isinstance(c, Gripper) for c in commands) == 1 + len(seg.events) - len(relaxing)
+    assert isinstance(commands[-1], Move) and program.comments[-1] == "retreat"
+
+
+def test_task_end_is_the_release_else_the_last_segment_not_at_rest(learned_run):
+    _, learned = learned_run
+    seg = learned.segmentation
+    dt = float(np.median(np.diff(seg.time)))
+    release = next(s for s in seg.segments if s.label == "release")
+    assert task_end(seg) == pytest.approx(release.t1 + dt)
+    no_release = replace(seg, segments=tuple(s for s in seg.segments if s.label not in ("release", "retreat"))
+                         + (replace(seg.segments[-1], label="rest", moving=False),))
+    place = next(s for s in reversed(no_release.segments) if s.label == "place")
+    assert task_end(no_release) == pytest.approx(place.t1 + dt)
+    all_rest = replace(seg, segments=tuple(replace(s, label="rest") for s in seg.segments))
+    assert task_end(all_rest) == seg.time[-1]
 
 
 # ---------------------------------------------------------------- malformed programs
@@ -312,6 +431,8 @@ BAD_PROGRAMS = [  # text, line of the error, pattern of its message
     bad("negative-speed", "SPEED -0.1\n", 1, r"SPEED must be > 0 m/s, got -0.1"),
     bad("zero-speed", "SPEED 0\n", 1,
         r"SPEED must be > 0 m/s, got 0: at speed 0 a motion never ends; use DELAY"),
+    bad("speed-below-resolution", "SPEED 0.00004\n", 1,
+        r"SPEED 4e-05 m/s is below 0.0001 m/s \(0.1 mm/s\), the slowest speed a program holds"),
     bad("speed-in-mm", "SPEED 250\n", 1, r"SPEED 250 m/s is above 10 m/s.*\(250 mm/s is 0.25\)"),
     bad("negative-aperture", "OPEN -0.01\n", 1, r"OPEN aperture must be >= 0 m, got -0.01"),
     bad("aperture-in-mm", "CLOSE 80\n", 1,

@@ -3,7 +3,9 @@
 Each command is a frozen dataclass holding SI values (metres, radians, m/s, seconds) that
 checks its own values on construction, so a program built in code obeys the same rules as
 a parsed one. ``args()`` and ``from_args()`` convert to and from the numbers of the text
-form (degrees for angles); the grammar is in :mod:`prvd.program.grammar`.
+form (degrees for angles), and ``rounded()`` is the command as the text holds it (each number
+to the resolution of its unit, :data:`prvd.program.numbers.DECIMALS`); the grammar is in
+:mod:`prvd.program.grammar`.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from .errors import ProgramValueError
-from .numbers import format_number
+from .numbers import RESOLUTION, format_number, round_value
 from .pose import Pose
 
 # Speed of motions before the first SPEED: the default tool speed of UR's movel and movep
@@ -23,6 +25,9 @@ DEFAULT_SPEED = 0.25
 # Above 10 m/s, faster than any industrial arm's tool (ABB's largest predefined speeddata,
 # v7000, is 7 m/s), a speed is almost surely mm/s written as m/s.
 MAX_SPEED = 10.0
+# The slowest speed the text holds: one step of its resolution (0.1 mm/s); a slower one would
+# be written as SPEED 0.
+MIN_SPEED = RESOLUTION["m/s"]
 # A workcell is a few metres across; a coordinate beyond 10 m is almost surely millimetres.
 MAX_POSITION = 10.0
 # One turn either way: room for unwrapped angles, but a larger one is a slip (radians are
@@ -65,6 +70,13 @@ class Command:
         """
         raise NotImplementedError
 
+    def rounded(self) -> Command:
+        """The command as the text holds it: every number rounded to the resolution of its unit.
+
+        ``parse_program(write_program(p))`` has the rounded commands of ``p``, exactly.
+        """
+        return self.from_args([round_value(v, u) for v, u in zip(self.args(), self.arg_units)])
+
     @classmethod
     def _check_count(cls, values: Sequence[float]) -> None:
         if len(values) != len(cls.arg_names):
@@ -76,7 +88,7 @@ class Speed(Command):
     """SPEED v: the tool (TCP) speed of the motions that follow.
 
     Attributes:
-        v: Tool speed in [m/s], 0 < v <= 10.
+        v: Tool speed in [m/s], 0.0001 <= v <= 10 (0.0001 m/s is the text's resolution).
     """
 
     v: float
@@ -93,6 +105,11 @@ class Speed(Command):
         if v == 0:
             raise ProgramValueError("SPEED must be > 0 m/s, got 0: at speed 0 a motion never ends; "
                                     "use DELAY to wait")
+        if v < MIN_SPEED:
+            raise ProgramValueError(
+                f"SPEED {format_number(v)} m/s is below {format_number(MIN_SPEED)} m/s "
+                f"({format_number(MIN_SPEED * 1000)} mm/s), the slowest speed a program holds: "
+                "speeds are written to that resolution")
         if v > MAX_SPEED:
             raise ProgramValueError(
                 f"SPEED {format_number(v)} m/s is above {format_number(MAX_SPEED)} m/s, faster than "

@@ -9,28 +9,42 @@ Segment by segment, in time order:
   ``tolerance``, ``CURVE`` (a cubic Bézier fitted to it) where it curves, split where one
   Bézier does not fit, and ``ROTATE`` where only the orientation changes;
 - ``SPEED`` precedes a motion whose demonstrated mean speed differs from the last one;
-- every gripper event becomes ``CLOSE`` or ``OPEN`` with the aperture after it: inside the
-  stationary segment it happens in, or before or after the motion it overlaps, whichever
-  end of the motion is nearer the event's middle.
+- every gripper event of the task becomes ``CLOSE`` or ``OPEN`` with the aperture after it:
+  inside the stationary segment it happens in, or before or after the motion it overlaps,
+  whichever end of the motion is nearer the event's middle.
 
-The report says how far the program's path is from the smoothed path: the largest and RMS
-distance of every path sample covered by a ``MOVES``, ``CURVE`` or ``ROTATE`` from that
-command's path. ``MOVE`` segments are joint-interpolated, their path is the robot's: they
-are reported apart, by their count and their share of the path's duration; so is the creep
-of the TCP while the tool holds still for the gripper.
+The task's last gripper step is the release: the segmentation calls everything after it
+retreat or rest. Gripper events after the release segment (or, without one, after the last
+segment that is not rest) are the hand relaxing as the demonstration ends: the glove's
+fingers fall back to their rest closure during the retreat, which used to end every program
+with a spurious ``CLOSE``. They are left out, and counted in the report.
+
+Each command carries the label of its sub-task as its comment (``MOVES ...  # approach``),
+so the program reads against ``speed.png``: a motion, ``SPEED`` or ``ROTATE`` that of its
+segment, a gripper command that of the segment its event's middle falls in, the opening
+``MOVE`` and ``OPEN`` that of the first segment.
+
+The program is the one its text holds: every command is rounded to the text's resolution
+(:meth:`Command.rounded <prvd.program.commands.Command.rounded>`) as it is made, so
+``parse_program(write_program(program)) == program``. The report measures that program: the
+largest and RMS distance of every path sample covered by a ``MOVES``, ``CURVE`` or
+``ROTATE`` from that command's path, drawn from the rounded numbers. ``MOVE`` segments are
+joint-interpolated, their path is the robot's: they are reported apart, by their count and
+their share of the path's duration; so is the creep of the TCP while the tool holds still
+for the gripper.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..learn.pipeline import LearnedPath
 from ..learn.primitives import MIN_ROTATION, approximate, primitive_path
-from ..learn.segment import Segmentation
+from ..learn.segment import GripperEvent, Segment, Segmentation
 from .commands import Close, Command, Curve, Move, MoveS, Open, Rotate, Speed
 from .pose import Pose
 from .program import Program
@@ -52,6 +66,7 @@ class ProgramReport:
         free_fraction: Share of the path's duration in MOVE segments.
         hold_deviation: Largest distance [m] the smoothed TCP creeps from the held position
             while the gripper acts (the point between the fingertips moves with them).
+        relaxing_events: Gripper events after the task's last step, left out of the program.
     """
 
     tolerance: float
@@ -61,12 +76,14 @@ class ProgramReport:
     free_motions: int
     free_fraction: float
     hold_deviation: float = 0.0
+    relaxing_events: int = 0
 
     def to_json(self) -> dict:
         return {"tolerance_m": self.tolerance, "commands": self.commands,
                 "max_deviation_mm": 1e3 * self.max_deviation, "rms_deviation_mm": 1e3 * self.rms_deviation,
                 "free_motions": self.free_motions, "free_fraction": self.free_fraction,
-                "hold_deviation_mm": 1e3 * self.hold_deviation}
+                "hold_deviation_mm": 1e3 * self.hold_deviation,
+                "relaxing_events": self.relaxing_events}
 
 
 def _turn(q0: np.ndarray, q1: np.ndarray) -> float:
@@ -77,6 +94,21 @@ def _turn(q0: np.ndarray, q1: np.ndarray) -> float:
 def _pose(position: np.ndarray, quat: np.ndarray) -> Pose:
     w, x, y, z = quat
     return Pose.from_matrix(position, Rotation.from_quat([x, y, z, w]).as_matrix())
+
+
+def task_end(segmentation: Segmentation) -> float:
+    """When the task's last step ends [s]: the end of its release segment, or, without one, of
+    its last segment that is not rest (the path's end if all are rest).
+
+    Gripper events whose middle comes later are the hand relaxing, not task steps.
+    """
+    segments = segmentation.segments
+    last = next((s for s in reversed(segments) if s.label == "release"), None) or next(
+        (s for s in reversed(segments) if s.label != "rest"), None)
+    if last is None:
+        return float(segmentation.time[-1])
+    # One sample of slack, as the segmentation allows when it finds the event a segment holds.
+    return last.t1 + float(np.median(np.diff(segmentation.time)))
 
 
 def program_from_path(
@@ -95,32 +127,51 @@ def program_from_path(
         name: PROGRAM name.
         tolerance: Largest distance [m] allowed between the path and a MOVES or CURVE.
         free_labels: Segment labels written as one joint-interpolated MOVE.
+
+    Returns:
+        The program, rounded as its text holds it and each command commented with its
+        sub-task, and the report on that program.
     """
     pos, quat = path.position, path.quat
-    commands: list[Command] = [Move(_pose(pos[0], quat[0])), Open(round(float(path.aperture[0]), 4))]
-    events = list(segmentation.events)
+    segments = segmentation.segments
+    end = task_end(segmentation)
+    events = [e for e in segmentation.events if _middle(e) <= end]
+    relaxing = len(segmentation.events) - len(events)
+    commands: list[Command] = []
+    labels: list[str | None] = []
+
+    def add(command: Command, label: str | None) -> Command:
+        command = command.rounded()
+        commands.append(command)
+        labels.append(label)
+        return command
+
+    def add_event(e: GripperEvent) -> None:
+        command = (Close if e.kind == "close" else Open)(round(e.aperture_after, 4))
+        add(command, _label_at(segments, _middle(e)))
+
+    first = segments[0].label if segments else None
+    current = np.array(add(Move(_pose(pos[0], quat[0])), first).pose.position)
+    add(Open(round(float(path.aperture[0]), 4)), first)
     speed = None
     deviations: list[np.ndarray] = []
     held: list[np.ndarray] = []
     free, free_time = 0, 0.0
-    current = pos[0]
-    for seg in segmentation.segments:
+    for seg in segments:
         # A gripper event goes where it happens: inside a stationary segment, else before or
         # after a motion, whichever end of it is nearer the event's middle.
         mid = 0.5 * (seg.t0 + seg.t1)
         limit = seg.t1 if not seg.moving else mid
-        while events and 0.5 * (events[0].t_start + events[0].t_end) <= limit:
-            e = events.pop(0)
-            commands.append((Close if e.kind == "close" else Open)(round(e.aperture_after, 4)))
+        while events and _middle(events[0]) <= limit:
+            add_event(events.pop(0))
         if seg.moving and seg.label in free_labels:
             v = round(max(seg.mean_speed, 1e-3), 3)
             if v != speed:
-                commands.append(Speed(v))
+                add(Speed(v), seg.label)
                 speed = v
-            commands.append(Move(_pose(pos[seg.i1], quat[seg.i1])))
+            current = np.array(add(Move(_pose(pos[seg.i1], quat[seg.i1])), seg.label).pose.position)
             free += 1
             free_time += seg.t1 - seg.t0
-            current = pos[seg.i1]
             continue
         if not seg.moving:
             # The tool holds its position while the gripper acts (the point between the
@@ -128,32 +179,49 @@ def program_from_path(
             held.append(np.linalg.norm(pos[seg.i0 : seg.i1 + 1] - current, axis=1))
             if _turn(quat[seg.i0], quat[seg.i1]) >= MIN_ROTATION:
                 pose = _pose(current, quat[seg.i1])
-                commands.append(Rotate(pose.roll, pose.pitch, pose.yaw))
+                add(Rotate(pose.roll, pose.pitch, pose.yaw), seg.label)
             continue
         prims = approximate(pos, quat, seg.i0, seg.i1, tolerance)
         if prims:
             v = round(max(seg.mean_speed, 1e-3), 3)
             if v != speed:
-                commands.append(Speed(v))
+                add(Speed(v), seg.label)
                 speed = v
         for p in prims:
             pose = _pose(p.end, p.quat)
             if p.kind == "rotate":
-                commands.append(Rotate(pose.roll, pose.pitch, pose.yaw))
+                add(Rotate(pose.roll, pose.pitch, pose.yaw), seg.label)
+                written = p
             elif p.kind == "curve":
-                commands.append(Curve(tuple(p.controls[0]), tuple(p.controls[1]), pose))
+                c = add(Curve(tuple(p.controls[0]), tuple(p.controls[1]), pose), seg.label)
+                written = replace(p, end=np.array(c.pose.position), controls=np.array([c.c1, c.c2]))
             else:
-                commands.append(MoveS(pose))
-            ref = primitive_path(p, current, 400)
+                c = add(MoveS(pose), seg.label)
+                written = replace(p, end=np.array(c.pose.position))
+            # The deviation of the program as written: its rounded numbers, from where the
+            # previous command (rounded too) left the tool.
+            ref = primitive_path(written, current, 400)
             covered = pos[p.i0 : p.i1 + 1]
             deviations.append(np.linalg.norm(covered[:, None] - ref[None], axis=2).min(axis=1))
-            current = p.end if p.kind != "rotate" else current
+            current = written.end if p.kind != "rotate" else current
     for e in events:
-        commands.append((Close if e.kind == "close" else Open)(round(e.aperture_after, 4)))
+        add_event(e)
     dev = np.concatenate(deviations) if deviations else np.zeros(1)
     duration = float(path.time[-1] - path.time[0]) or 1.0
-    program = Program(name=name, commands=tuple(commands))
+    program = Program(name=name, commands=tuple(commands), comments=tuple(labels))
     hold = float(np.concatenate(held).max()) if held else 0.0
     report = ProgramReport(tolerance, len(commands), float(dev.max()), float(np.sqrt(np.mean(dev**2))),
-                           free, free_time / duration, hold)
+                           free, free_time / duration, hold, relaxing)
     return program, report
+
+
+def _middle(event: GripperEvent) -> float:
+    """The middle [s] of a gripper event."""
+    return 0.5 * (event.t_start + event.t_end)
+
+
+def _label_at(segments: Sequence[Segment], t: float) -> str | None:
+    """The label of the segment that holds time ``t`` [s] (the nearest one if none does)."""
+    if not segments:
+        return None
+    return min(segments, key=lambda s: max(s.t0 - t, t - s.t1, 0.0)).label

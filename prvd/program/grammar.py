@@ -19,7 +19,7 @@ Grammar (EBNF; ``{ }`` repeats, ``[ ]`` is optional, ``|`` separates choices)::
 
     program   = { line } ;
     line      = [ blank ] [ statement [ blank ] ] [ comment ] end of line ;
-    comment   = "#" { any character but end of line } ;
+    comment   = "#" { any character but end of line } ;  (* kept with a command statement *)
     statement = "PROGRAM" blank name
               | "SPEED" blank number                 (* v [m/s] *)
               | "OPEN" blank number                  (* aperture [m] *)
@@ -37,6 +37,14 @@ Grammar (EBNF; ``{ }`` repeats, ``[ ]`` is optional, ``|`` separates choices)::
                 [ ( "e" | "E" ) [ "+" | "-" ] digits ] ;
     digits    = digit { digit } ;
     blank     = white { white } ;                    (* white: space, tab, other whitespace *)
+
+Comments never change what a program does, and any text may follow ``#``. A comment on a
+command's line belongs to that command: its text after the first ``#``, stripped of
+surrounding whitespace, is kept in ``Program.comments`` and written back as
+``COMMAND numbers  # comment`` (``program_from_path`` puts each command's sub-task there:
+``MOVES ...  # grasp``). A comment alone on its line, or after the PROGRAM line, is dropped,
+so the writer's header comes back unchanged. (The parser used to drop every comment; a text
+that parsed then parses to the same commands now.)
 
 Keywords are case-insensitive (``move`` is ``MOVE``); the writer uses upper case. A line
 ends at ``\n``; a ``\r`` before it is dropped; a byte-order mark at the start of a file is
@@ -59,15 +67,18 @@ Meaning:
 
 Rules, each reported with its line (:class:`~prvd.program.errors.ProgramSyntaxError`):
 
-- ``0 < v <= 10`` m/s; ``0 <= a <= 1`` m; ``t >= 0`` s; every coordinate within ±10 m and
-  every angle within ±360° (larger values are almost always millimetres or typos).
+- ``0.0001 <= v <= 10`` m/s (0.0001 m/s is the resolution of speeds: a slower speed would
+  be written 0); ``0 <= a <= 1`` m; ``t >= 0`` s; every coordinate within ±10 m and every
+  angle within ±360° (larger values are almost always millimetres or typos).
 - Numbers are finite; each command has exactly its count of numbers.
 - PROGRAM at most once, before every other command, with a valid name.
 - MOVES, CURVE and ROTATE start from the current pose, which is unknown until the first
   MOVE: they cannot come before it.
 
-The writer (:mod:`prvd.program.writer`) gives each program one canonical text, which parses
-back to the same program.
+The writer (:mod:`prvd.program.writer`) gives each program one canonical text, its numbers
+rounded to a resolution set by their unit (0.01 mm for positions and apertures, 0.001° for
+angles, 0.1 mm/s for speeds, 1 ms for times: :mod:`prvd.program.numbers`), which parses back
+to the program so rounded (``p.rounded()``), comments included.
 """
 
 from __future__ import annotations
@@ -110,8 +121,10 @@ def parse_program(text: str, path: str | os.PathLike[str] = "<string>") -> Progr
     name_line = 0
     commands: list[Command] = []
     have_move = False
+    comments: list[str | None] = []
     for number, raw in enumerate(text.removeprefix("\ufeff").split("\n"), start=1):
-        tokens = raw.split("#", 1)[0].split()
+        code, _, comment = raw.partition("#")
+        tokens = code.split()
         if not tokens:
             continue
         keyword = tokens[0].upper()
@@ -135,7 +148,8 @@ def parse_program(text: str, path: str | os.PathLike[str] = "<string>") -> Progr
             raise ProgramSyntaxError(path, number, str(exc)) from None
         have_move = have_move or keyword == "MOVE"
         commands.append(command)
-    return Program(name, tuple(commands))
+        comments.append(comment.strip() or None)
+    return Program(name, tuple(commands), comments=tuple(comments))
 
 
 def load_program(path: str | os.PathLike[str]) -> Program:

@@ -1,8 +1,15 @@
-"""A robot program: an optional name and a sequence of commands."""
+"""A robot program: an optional name, a sequence of commands, and a comment on each.
+
+The comments sit beside the commands, not in them: ``program.commands`` is the plain tuple
+of commands that the motions and the exporters read, and two commands are equal whatever
+their comments. A program's equality does include its comments, since they are part of its
+text (``parse_program(write_program(p)) == p.rounded()``).
+"""
 
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,15 +28,21 @@ class Program:
         name: The name of its PROGRAM line, or None if it has none.
         commands: The commands in order (a tuple; any iterable is converted).
         source: The file it was loaded from, if any; not part of equality.
+        comments: The comment after each command, or None: one per command, or empty for
+            none at all (then it becomes None for each). The writer prints it after the
+            command, ``MOVES ...  # grasp``; :func:`prvd.program.program_from_path` puts
+            each command's sub-task there. Stored stripped; a blank one becomes None.
 
     Raises:
-        ProgramValueError: A bad name, an element that is not a command, or a MOVES, CURVE
-            or ROTATE before the first MOVE.
+        ProgramValueError: A bad name, an element that is not a command, a MOVES, CURVE
+            or ROTATE before the first MOVE, or comments that do not match the commands
+            (another count, not a string, a line break inside).
     """
 
     name: str | None = None
     commands: tuple[Command, ...] = ()
     source: Path | None = field(default=None, compare=False)
+    comments: tuple[str | None, ...] = ()
 
     def __post_init__(self) -> None:
         if self.name is not None and not (isinstance(self.name, str) and NAME.fullmatch(self.name)):
@@ -44,6 +57,20 @@ class Program:
         k = first_sequence_error(commands)
         if k is not None:
             raise ProgramValueError(f"command {k}: {sequence_message(commands[k].keyword)}")
+        object.__setattr__(self, "comments", _check_comments(self.comments, len(commands)))
+
+    def annotated(self) -> Iterator[tuple[Command, str | None]]:
+        """Each command with its comment (None if it has none)."""
+        return zip(self.commands, self.comments)
+
+    def rounded(self) -> Program:
+        """The program as its text holds it: every number rounded to the text's resolution.
+
+        ``parse_program(write_program(p)) == p.rounded()`` exactly (see
+        :mod:`prvd.program.numbers` for the resolutions).
+        """
+        return Program(name=self.name, commands=tuple(c.rounded() for c in self.commands),
+                       source=self.source, comments=self.comments)
 
     def to_text(self) -> str:
         """The canonical ``*.prvd`` text (see :func:`prvd.program.write_program`)."""
@@ -60,3 +87,24 @@ def first_sequence_error(commands: tuple[Command, ...]) -> int | None:
         if command.starts_at_current_pose:
             return k
     return None
+
+
+def _check_comments(comments, n: int) -> tuple[str | None, ...]:
+    """The comments of ``n`` commands, stripped, blank ones None; () means none at all."""
+    comments = tuple(comments)
+    if not comments:
+        return (None,) * n
+    if len(comments) != n:
+        raise ProgramValueError(f"{len(comments)} comments for {n} commands; give one per command "
+                                "(None for none) or none at all")
+    out: list[str | None] = []
+    for k, comment in enumerate(comments):
+        if comment is not None:
+            if not isinstance(comment, str):
+                raise ProgramValueError(f"comment {k} must be a string or None, got {comment!r}")
+            if "\n" in comment:
+                raise ProgramValueError(f"comment {k} has a line break: {comment!r}; a comment "
+                                        "ends its command's line")
+            comment = comment.strip() or None
+        out.append(comment)
+    return tuple(out)
