@@ -41,9 +41,10 @@ def _Tz(z):
 # The fixed transforms that align the MJCF with the DH chains: T_base_0 from the mounting
 # surface to DH frame 0, and T_6_flange from DH frame 6 to the `attachment_site`.
 #   UR5e: both identity (UR's DH frame 0 is on the mounting surface, frame 6 is the flange).
-#   PUMA: shoulder axis 0.672 m above the mounting surface (Robotics Toolbox Puma560), flange
+#   PUMA: shoulder axis 26.45 in = 0.67183 m above the mounting surface (Corke's Robotics
+#   Toolbox Puma560), flange
 #   56.25 mm beyond the wrist centre (Lee's d6, Corke 1996 Table 2.1).
-ALIGN = {"ur5e": (np.eye(4), np.eye(4)), "puma560": (_Tz(0.672), _Tz(0.05625))}
+ALIGN = {"ur5e": (np.eye(4), np.eye(4)), "puma560": (_Tz(26.45 * 0.0254), _Tz(0.05625))}
 
 # The gripper's TCP: 104.5 mm out of the flange, the same on every arm.
 TCP_OFFSET = 0.1045

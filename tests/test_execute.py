@@ -49,6 +49,25 @@ def test_hand_written_program_runs_on_both_arms(robot):
     assert report.tcp_rms_error_mm <= 2.0, report
     assert report.success, report
     assert report.object_error_mm <= 15.0
+    # A clean grasp: the pads on the block are the grasp, not collisions; nothing else is touched.
+    assert report.collision_steps == 0 and report.table_contact_steps == 0, report
+
+
+def test_table_contacts_are_reported_with_their_depth():
+    """The fingers pushed down beside the block: the table contact shows, with its depth."""
+    # The pads reach 17.5 mm below the TCP (robots/ur5e/ur5e.xml): a TCP 5 mm above the table
+    # commands the fingertips 12.5 mm into it; contact stops them well short of that.
+    program = parse_program(f"""
+MOVE 0.0 -0.1 0.1 {DOWN}
+OPEN 0.06
+SPEED 0.05
+MOVES 0.0 -0.1 0.005 {DOWN}
+MOVES 0.0 -0.1 0.1 {DOWN}
+""")
+    report = execute_program(program, "ur5e", "pick_place")
+    assert report.table_contact_steps > 0, report
+    assert report.collision_steps >= report.table_contact_steps
+    assert 0.0 < report.table_max_depth_mm < 12.5, report
 
 
 def test_bad_input_gives_an_error_and_no_report(tmp_path, capsys):

@@ -1,7 +1,6 @@
 """prvd.program: poses, the *.prvd grammar (parse, write, round trip, errors), programs from
 learned paths, exporters, CLI."""
 
-import argparse
 import json
 import math
 import random
@@ -13,6 +12,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from prvd import geometry as rot
+from prvd.cli import build_parser
+from prvd.command import Console, check_outputs
 from prvd.errors import PrvdError, UnknownNameError
 from prvd.geometry import bezier_points
 from prvd.program import (
@@ -45,7 +46,6 @@ from prvd.program import (
     segments_for_tolerance,
     write_program,
 )
-from prvd.program.cli import add_subcommands
 from prvd.program.from_path import program_from_path, task_end
 from prvd.program.numbers import RESOLUTION
 from prvd.program.writer import HEADER
@@ -663,10 +663,11 @@ def test_rapid_refuses_names_it_cannot_hold():
 
 
 def _run(argv):
-    parser = argparse.ArgumentParser(prog="prvd")
-    add_subcommands(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return args.func(args)
+    """A subcommand in the one shape of prvd.command, with its errors raised, not mapped."""
+    args = build_parser().parse_args(argv)
+    command = args._command
+    check_outputs(command.name, command.inputs(args), command.outputs(args))
+    return command.run(args, Console())
 
 
 def test_check_ok_and_json(tmp_path, capsys):
@@ -712,7 +713,7 @@ def test_export_bad_input_writes_nothing(tmp_path):
     good.write_text(SMALL)
     with pytest.raises(PrvdError, match="chord tolerance must be > 0"):
         _run(["export", str(good), "--to", "rapid", "--out", str(out), "--chord-tolerance", "0"])
-    with pytest.raises(PrvdError, match="is the program itself"):
+    with pytest.raises(PrvdError, match="would overwrite the input"):
         _run(["export", str(good), "--to", "rapid", "--out", str(good)])
     assert good.read_text() == SMALL
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.prvd", "good.prvd"]

@@ -1,4 +1,5 @@
-"""The ``prvd check`` and ``prvd export`` subcommands, for the ``prvd`` command to add."""
+"""The ``prvd check`` and ``prvd export`` subcommands (:class:`prvd.command.Command`), for the
+``prvd`` command to list."""
 
 from __future__ import annotations
 
@@ -7,7 +8,8 @@ import json
 import sys
 from pathlib import Path
 
-from ..errors import PrvdError, UnknownNameError
+from ..command import Command
+from ..errors import UnknownNameError
 from .bezier import DEFAULT_CHORD_TOLERANCE
 from .errors import ProgramSyntaxError
 from .export import EXPORTERS, export_program
@@ -16,32 +18,13 @@ from .pose import Pose
 from .writer import program_to_json, write_text_atomic
 
 
-def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
-    """Adds ``check`` and ``export`` to the subparsers of the ``prvd`` command.
-
-    Each sets ``func``, which takes the parsed namespace and returns the exit code.
-    """
-    check = subparsers.add_parser(
-        "check",
-        help="validate a .prvd robot program",
-        description="Parse a .prvd robot program and check every rule of the format: command names, "
-        "counts of numbers, ranges (SPEED > 0 m/s, apertures >= 0 m, angles within 360 deg, ...), "
-        "PROGRAM first, a MOVE before any MOVES, CURVE or ROTATE. Prints 'PROGRAM: N commands, ok', "
-        "or the first error as FILE:LINE: message on stderr with exit code 2.",
-    )
+def _check_arguments(check: argparse.ArgumentParser) -> None:
     check.add_argument("program", help="the .prvd file")
     check.add_argument("--json", action="store_true",
                        help="print the commands as a JSON list instead (numbers in m, deg, m/s, s)")
-    check.set_defaults(func=run_check)
 
-    export = subparsers.add_parser(
-        "export",
-        help="translate a .prvd program to a robot language",
-        description="Translate a .prvd robot program to URScript (Universal Robots: a def with movej, "
-        "movel, movep) or ABB RAPID (a MODULE with MoveJ and MoveL to robtargets). CURVE is "
-        "sampled into chords within --chord-tolerance of the Bezier; OPEN and CLOSE call a "
-        "placeholder gripper routine at the top of the output, to adapt to your gripper.",
-    )
+
+def _export_arguments(export: argparse.ArgumentParser) -> None:
     export.add_argument("program", help="the .prvd file")
     export.add_argument("--to", required=True, metavar="LANGUAGE",
                         help=f"target language: {' or '.join(sorted(EXPORTERS))}")
@@ -52,7 +35,29 @@ def add_subcommands(subparsers: argparse._SubParsersAction) -> None:
     export.add_argument("--chord-tolerance", type=float, default=DEFAULT_CHORD_TOLERANCE, metavar="M",
                         help="largest distance in m between a sampled CURVE and the Bezier "
                         f"(default: {DEFAULT_CHORD_TOLERANCE:g})")
-    export.set_defaults(func=run_export)
+
+
+def program_commands() -> list[Command]:
+    """``prvd check`` and ``prvd export``, for the ``prvd`` command (:mod:`prvd.cli`)."""
+    return [
+        Command(
+            "check", "validate a .prvd robot program",
+            "Parse a .prvd robot program and check every rule of the format: command names, "
+            "counts of numbers, ranges (SPEED > 0 m/s, apertures >= 0 m, angles within 360 deg, ...), "
+            "PROGRAM first, a MOVE before any MOVES, CURVE or ROTATE. Prints 'PROGRAM: N commands, ok', "
+            "or the first error as FILE:LINE: message on stderr with exit code 2.",
+            _check_arguments, lambda args, console: run_check(args), quiet=False,
+        ),
+        Command(
+            "export", "translate a .prvd program to a robot language",
+            "Translate a .prvd robot program to URScript (Universal Robots: a def with movej, "
+            "movel, movep) or ABB RAPID (a MODULE with MoveJ and MoveL to robtargets). CURVE is "
+            "sampled into chords within --chord-tolerance of the Bezier; OPEN and CLOSE call a "
+            "placeholder gripper routine at the top of the output, to adapt to your gripper.",
+            _export_arguments, lambda args, console: run_export(args), quiet=False,
+            inputs=lambda a: [a.program], outputs=lambda a: [a.out],
+        ),
+    ]
 
 
 def run_check(args: argparse.Namespace) -> int:
@@ -80,12 +85,10 @@ def run_export(args: argparse.Namespace) -> int:
     Raises:
         UnknownNameError: An unknown ``--to``.
         ProgramSyntaxError: The program is malformed (nothing is written).
-        PrvdError: ``--out`` is the program itself, or a bad ``--base`` or ``--chord-tolerance``.
+        PrvdError: A bad ``--base`` or ``--chord-tolerance``.
     """
     if args.to not in EXPORTERS:
         raise UnknownNameError("exporter", args.to, EXPORTERS)
-    if args.out is not None and Path(args.out).resolve() == Path(args.program).resolve():
-        raise PrvdError(f"--out {args.out} is the program itself; choose another file")
     program = load_program(args.program)
     base = Pose.from_degrees(*args.base) if args.base is not None else None
     text = export_program(program, args.to, base_in_world=base, chord_tolerance=args.chord_tolerance)

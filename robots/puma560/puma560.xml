@@ -18,8 +18,8 @@
   the next body is placed by Tz(d_i) Tx(a_i) Rx(alpha_i), i.e. pos = (a_i, 0, d_i),
   quat = Rx(alpha_i); joint angles are DH angles with zero offsets. Two fixed transforms
   complete the arm:
-    base:   DH frame 0 is 0.672 m above the mounting surface (Robotics Toolbox `Puma560`,
-            "from mounting surface to shoulder axis"): T_base_0 = Tz(0.672).
+    base:   DH frame 0 is 26.45 in = 0.67183 m above the mounting surface (Corke's Robotics
+            Toolbox `Puma560`, mounting surface to shoulder axis): T_base_0 = Tz(0.67183).
     flange: DH frame 6 is at the wrist centre; the tool flange is d6 = 56.25 mm further
             along z6 (Lee's value, as in Corke, "Visual Control of Robots", 1996, Table 2.1):
             T_6_flange = Tz(0.05625), the `attachment_site`.
@@ -97,8 +97,8 @@
       <geom class="visual" name="pedestal" material="puma_brown" size="0.1 0.24" pos="0 0 0.26"/>
       <geom class="collision" name="pedestal_c" type="cylinder" size="0.1 0.25" pos="0 0 0.25"/>
 
-      <!-- Tz(0.672): DH frame 0 on the shoulder axis. -->
-      <body name="link_1" pos="0 0 0.672" gravcomp="1">
+      <!-- Tz(0.67183): DH frame 0 on the shoulder axis. -->
+      <body name="link_1" pos="0 0 0.67183" gravcomp="1">
         <inertial pos="0 0 0" mass="1" diaginertia="0.2 0.2 0.35"/>
         <!-- Jm G^2 = 200e-6 x 62.6111^2; B G^2 = 1.48e-3 x 62.6111^2. -->
         <joint name="waist" range="-2.79252680319 2.79252680319" armature="0.784" damping="5.80"
