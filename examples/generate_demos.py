@@ -14,7 +14,7 @@ from prvd.sim import StereoRigSpec, generate_demos
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--task", default="pick_place", choices=sorted(prvd.sim.TASKS))
+    parser.add_argument("--task", default="pick_place", choices=sorted(prvd.sim.SCRIPTS))
     parser.add_argument("--demos", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--width", type=int, default=640)

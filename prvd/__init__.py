@@ -11,6 +11,7 @@ __version__ = "0.1.0"
 from .demo import DemoReader as DemoReader
 from .errors import CalibrationError as CalibrationError
 from .errors import DatasetError as DatasetError
+from .errors import GeometryError as GeometryError
 from .errors import OutputExistsError as OutputExistsError
 from .errors import PrvdError as PrvdError
 from .errors import SceneError as SceneError

@@ -113,6 +113,7 @@ def _track(args: argparse.Namespace, console: Console) -> int:
     with console.progress(demo.n_frames, "frame", f"track {demo.path.name}") as advance:
         tracks = track_demo(demo, config, on_frame=lambda k, n: advance(1))
     wall = time.perf_counter() - start
+    out.parent.mkdir(parents=True, exist_ok=True)
     tracks.save(out)
     F = len(tracks.time)
     console.say(f"{out} (+ .csv): {F} frames, {F / wall:.1f} stereo frames/s, method {args.method}")

@@ -268,7 +268,7 @@ def generate_demo(
     """Simulates and renders one demonstration into the demo dir ``out``.
 
     Args:
-        task: Task name (see ``prvd.sim.TASKS``).
+        task: Task name (see ``prvd.world.TASKS``; each has a script in ``prvd.sim.SCRIPTS``).
         seed: Seed of the demonstration's variability.
         out: Demo dir to create.
         rig: Stereo rig parameters; the default rig when None.
