@@ -7,9 +7,13 @@ smoothing spline (interpolation, the least-squares line), from scipy's independe
 smoothing spline, or from the 1e-9 tolerance the constraints are documented to meet.
 """
 
+import math
+from decimal import Decimal, getcontext
+
 import numpy as np
 import pytest
 from scipy.interpolate import BSpline, make_interp_spline, make_smoothing_spline
+from scipy.optimize import minimize_scalar
 
 from prvd.errors import PrvdError
 from prvd.learn.spline import (
@@ -17,6 +21,8 @@ from prvd.learn.spline import (
     MAX_INTERIOR_KNOTS,
     SmoothingSpline,
     SplineError,
+    _knot_vector,
+    _PenalisedLSQ,
     _roughness_matrix,
     fit_paper_spline,
     fit_smoothing_spline,
@@ -184,6 +190,188 @@ def test_gcv_lambda_beats_a_hundred_times_smaller_and_larger():
     assert rms_error(best) < rms_error(rough) and rms_error(best) < rms_error(stiff)
     assert best.gcv < rough.gcv and best.gcv < stiff.gcv
     assert rough.effective_dof > best.effective_dof > stiff.effective_dof
+
+
+class ExactSmoothingSpline:
+    """The natural cubic smoothing spline of eq. 1 in 60-digit decimal arithmetic.
+
+    An independent reference: Reinsch's algorithm in the form of Green & Silverman,
+    "Nonparametric Regression and Generalized Linear Models" (1994), sec. 2.3.3. With h_i the
+    gaps between the m unique sites, Q (m × m−2) and R (m−2 × m−2) banded, the fitted values
+    are g = ȳ − λ W⁻¹ Q γ, with γ the second derivatives at the interior sites solving the
+    pentadiagonal (R + λ Qᵀ W⁻¹ Q) γ = Qᵀ ȳ (ȳ the weighted mean per site, W the summed
+    weights), and n − tr H = λ tr((R + λ Qᵀ W⁻¹ Q)⁻¹ Qᵀ W⁻¹ Q), the band of the inverse by
+    Hutchinson & de Hoog's recursion. Every operation is exact to ~1e-60, so the result is
+    the true minimiser for the given float inputs.
+    """
+
+    def __init__(self, sites, values, weights, lam):
+        getcontext().prec = 60
+        sites, values, weights = (np.asarray(a, dtype=float) for a in (sites, values, weights))
+        unique, inverse = np.unique(sites, return_inverse=True)
+        t = [Decimal(float(u)) for u in unique]
+        m, d = len(t), values.shape[1]
+        W = [Decimal(0)] * m
+        Y = [[Decimal(0)] * d for _ in range(m)]
+        for i, u in enumerate(inverse):
+            W[u] += Decimal(float(weights[i]))
+            for k in range(d):
+                Y[u][k] += Decimal(float(weights[i])) * Decimal(float(values[i, k]))
+        Y = [[y / W[u] for y in Y[u]] for u in range(m)]
+        lam = Decimal(float(lam))
+        h = [t[i + 1] - t[i] for i in range(m - 1)]
+        q = [(1 / h[j], -1 / h[j] - 1 / h[j + 1], 1 / h[j + 1]) for j in range(m - 2)]  # Q's column j
+
+        def p(a, b):  # (Qᵀ W⁻¹ Q)_ab
+            return sum(q[a][i - a] * q[b][i - b] / W[i] for i in range(max(a, b), min(a, b) + 3))
+
+        n = m - 2
+        bands = (
+            [(h[j] + h[j + 1]) / 3 + lam * p(j, j) for j in range(n)],
+            [h[j + 1] / 6 + lam * p(j, j + 1) for j in range(n - 1)],
+            [lam * p(j, j + 2) for j in range(n - 2)],
+        )
+        D, L1, L2 = self._ldl(bands)
+        self.t, self.h, self.d = t, h, d
+        self.g = [[Decimal(0)] * d for _ in range(m)]
+        self.gamma = [[Decimal(0)] * d for _ in range(m)]
+        for k in range(d):
+            gamma = self._solve(D, L1, L2, [sum(q[j][r] * Y[j + r][k] for r in range(3)) for j in range(n)])
+            for j in range(n):
+                self.gamma[j + 1][k] = gamma[j]
+            for i in range(m):
+                qg = sum(q[j][i - j] * gamma[j] for j in range(max(0, i - 2), min(n, i + 1)))
+                self.g[i][k] = Y[i][k] - lam * qg / W[i]
+        # Hutchinson–de Hoog: the band of S = M⁻¹ from Lᵀ S = D⁻¹ L⁻¹ (upper part δ_ij / D_i).
+        S = {}
+        for i in reversed(range(n)):
+            for j in (i + 2, i + 1, i):
+                if j >= n:
+                    continue
+                v = (1 / D[i]) if i == j else Decimal(0)
+                for r, lower in ((1, L1), (2, L2)):
+                    if i + r < n:
+                        v -= lower[i] * S[(min(i + r, j), max(i + r, j))]
+                S[(i, j)] = v
+        trace_m_p = sum(S[(a, b)] * p(a, b) * (1 if a == b else 2) for (a, b) in S)
+        self.dof_left = lam * trace_m_p  # n − tr H: the within-site replicates are residual dof too
+        self.dof_left += len(sites) - m
+        fitted = [self.g[u] for u in inverse]
+        self.rss = sum(
+            Decimal(float(weights[i])) * (Decimal(float(values[i, k])) - fitted[i][k]) ** 2
+            for i in range(len(sites))
+            for k in range(d)
+        )
+        self.gcv = float(len(sites) * self.rss / self.dof_left**2)
+
+    @staticmethod
+    def _ldl(bands):
+        M0, M1, M2 = bands
+        n = len(M0)
+        D, L1, L2 = [Decimal(0)] * n, [Decimal(0)] * n, [Decimal(0)] * n
+        for i in range(n):
+            D[i] = M0[i]
+            if i >= 1:
+                D[i] -= L1[i - 1] ** 2 * D[i - 1]
+            if i >= 2:
+                D[i] -= L2[i - 2] ** 2 * D[i - 2]
+            if i + 1 < n:
+                L1[i] = (M1[i] - (L1[i - 1] * L2[i - 1] * D[i - 1] if i >= 1 else 0)) / D[i]
+            if i + 2 < n:
+                L2[i] = M2[i] / D[i]
+        return D, L1, L2
+
+    @staticmethod
+    def _solve(D, L1, L2, rhs):
+        n, y = len(D), list(rhs)
+        for i in range(n):
+            y[i] -= (L1[i - 1] * y[i - 1] if i >= 1 else 0) + (L2[i - 2] * y[i - 2] if i >= 2 else 0)
+        y = [y[i] / D[i] for i in range(n)]
+        for i in reversed(range(n)):
+            y[i] -= (L1[i] * y[i + 1] if i + 1 < n else 0) + (L2[i] * y[i + 2] if i + 2 < n else 0)
+        return y
+
+    def __call__(self, s):
+        """P(s) inside the sites' range, (len(s), d) floats: the cubic between two sites."""
+        t_float = np.array([float(u) for u in self.t])
+        out = np.zeros((len(s), self.d))
+        for r, x in enumerate(s):
+            i = int(np.clip(np.searchsorted(t_float, x, side="right") - 1, 0, len(self.t) - 2))
+            x = Decimal(float(x))
+            a, b, h = x - self.t[i], self.t[i + 1] - x, self.h[i]
+            for k in range(self.d):
+                g0, g1, c0, c1 = self.g[i][k], self.g[i + 1][k], self.gamma[i][k], self.gamma[i + 1][k]
+                out[r, k] = float((a * g1 + b * g0) / h - a * b / 6 * ((1 + a / h) * c1 + (1 + b / h) * c0))
+        return out
+
+
+def test_exact_reference_agrees_with_scipys_smoothing_spline():
+    # The reference is checked once against the independent float solver, where that is
+    # accurate (no near-coincident sites): to scipy's round-off, ~1e-10 of the data.
+    demos = noisy_demos(np.random.default_rng(4), 2, samples=30)
+    s, y, w = _pooled(demos)
+    exact = ExactSmoothingSpline(s, y, w, 3e-5)
+    inside = np.linspace(s[0], s[-1], 200)
+    ref = make_smoothing_spline(s, y, w=w, lam=3e-5)
+    assert np.abs(exact(inside) - ref(inside)).max() < 1e-9
+
+
+def _pooled(demos):
+    """All samples of the demos sorted by site, with their weights 1/N_j."""
+    s = np.concatenate([d[0] for d in demos])
+    order = np.argsort(s, kind="stable")
+    y = np.concatenate([d[1] for d in demos])[order]
+    w = np.concatenate([np.full(len(d[0]), 1.0 / len(d[0])) for d in demos])[order]
+    return s[order], y, w
+
+
+@pytest.mark.parametrize("end", ["start", "end"])
+def test_a_sample_a_hair_from_an_end_still_gives_the_exact_smoothing_spline(end):
+    # A sample 1e-7 of the domain from an end made the B-spline normal equations singular in
+    # double precision: fits off by 30 % of the data range, GCV's λ off by decades. The fit
+    # must stay the exact smoothing spline (60-digit reference) to the error of a backward-
+    # stable solve, n_coef · κ · ε · max|y| (κ: condition number of the equilibrated system),
+    # with κ no worse than without that sample.
+    demos = noisy_demos(np.random.default_rng(11), 2, samples=50)
+    s0, y0, _ = _pooled(demos)
+    site = s0[0] + 1e-7 if end == "start" else s0[-1] - 1e-7
+    s, y = demos[0]
+    demos = [(np.append(s, site), np.vstack([y, path(site)])), demos[1]]
+    fit = fit_smoothing_spline(demos)
+    s, y, w = _pooled(demos)
+    exact = ExactSmoothingSpline(s, y, w, fit.lam)
+    inside = np.concatenate([np.linspace(s[0], s[-1], 401), s])
+
+    def kappa(sites, values, weights):
+        knots = _knot_vector(np.unique(sites), sites[0], sites[-1], None, np.array([]))
+        problem = _PenalisedLSQ(knots, sites, values, weights)
+        K = problem.gram + fit.lam * problem.penalty
+        scale = 1.0 / np.sqrt(np.diag(K))
+        return np.linalg.cond(K * scale[:, None] * scale[None, :]), K.shape[0]
+
+    near = np.abs(s - site) < 1e-6 * np.ptp(s)
+    kappa_without, _ = kappa(s[~near], y[~near], w[~near])
+    kappa_with, n_coef = kappa(s, y, w)
+    assert kappa_with < 10 * kappa_without
+    tol = n_coef * kappa_with * np.finfo(float).eps * np.abs(y).max()  # ≈ 1e-9 m
+    assert np.abs(fit(inside) - exact(inside)).max() < tol
+    # GCV = n RSS_w / (n − tr H)²: an error e in the fitted values moves RSS_w by at most
+    # 2 e √(RSS_w Σw) (Cauchy–Schwarz), i.e. GCV by 2 e / rms residual relatively.
+    rms = math.sqrt(float(exact.rss) / (w.sum() * y.shape[1]))
+    assert fit.gcv == pytest.approx(exact.gcv, rel=2 * tol / rms)
+
+    # GCV's λ: the reference's minimiser, searched over ±3 decades on a grid and then by the
+    # same bounded Brent search (xatol in log10 λ), agrees to the two searches' tolerances.
+    def log_gcv(p):
+        return math.log(ExactSmoothingSpline(s, y, w, 10.0**p).gcv)
+
+    p_fit = math.log10(fit.lam)
+    grid = p_fit + np.arange(-3.0, 3.01, 0.5)
+    scores = [log_gcv(p) for p in grid]
+    assert int(np.argmin(scores)) == 6  # the fit's decade holds the reference's global minimum
+    bounds = (p_fit - 0.5, p_fit + 0.5)
+    best = minimize_scalar(log_gcv, bounds=bounds, method="bounded", options={"xatol": 1e-5})
+    assert abs(best.x - p_fit) < 1e-4 + 1e-5
 
 
 def paper_demos(rng, count=3, samples=50):

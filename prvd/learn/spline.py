@@ -31,7 +31,14 @@ regression with O'Sullivan penalized splines", Aust. N. Z. J. Stat. 50(2), 2008)
   space, so the fit *is* the smoothing spline; with fewer knots it is the smoothing spline
   up to that knot resolution.
 - The penalised weighted least squares (Bᵀ W B + λ Ω) c = Bᵀ W y is solved for all d
-  components at once. The coefficients are expressed in a basis whose first two vectors
+  components at once, in a basis that keeps it well conditioned (:func:`_conditioned_basis`).
+  Where sample sites nearly coincide, and above all where one lies within δ ≪ the knot
+  spacing of an end of the domain, B-splines bend on a span of width δ; their penalty grows
+  as 1/δ³ and mixes with that of their neighbours, and the normal equations become singular
+  in double precision (at δ = 1e-6 of the domain fits were off by 2–5 % of the data range, and
+  GCV chose λ 500× too small). The basis used instead is hierarchical: the B-splines of
+  the well-spaced knots, then per finer level of knots a complement, each level bending on
+  its own length scale; the spline space, and so the fit, is the same. Its first two vectors
   span the straight lines (the null space of Ω), so the penalty vanishes on lines exactly
   and λ → ∞ tends to the weighted least-squares line without round-off.
 - λ is chosen, unless given, by generalised cross-validation (Craven & Wahba, "Smoothing
@@ -72,7 +79,8 @@ CONSTRAINT_TOL = 1e-9  # in the units of the values ([m] for positions)
 # 2-point Gauss–Legendre integrates polynomials of degree ≤ 3 exactly (Abramowitz & Stegun
 # 25.4.29); B'' of a cubic B-spline is linear on each knot interval, so B_k'' B_l'' is quadratic.
 _GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(2)
-# GCV search over log10(λ / λ_ref), λ_ref = tr(Bᵀ W B) / tr(Ω) (R's smooth.spline ratio). The
+# GCV search over log10(λ / λ_ref), λ_ref = tr(Bᵀ W B) / tr(Ω) (R's smooth.spline ratio, over
+# the B-splines of the well-spaced knots, level 0 of :func:`_conditioned_basis`). The
 # equivalent-kernel bandwidth of a smoothing spline scales as λ^(1/4), and at λ_ref it is about
 # one knot spacing; so the search runs from 10^-3 λ_ref (a fifth of a spacing: interpolation
 # to knot resolution) to 10^2 (knot intervals)^4 λ_ref (three domains wide: a straight line).
@@ -81,6 +89,11 @@ GCV_LOG10_LOW = -3.0
 GCV_LOG10_HIGH_ABOVE_INTERVALS4 = 2.0
 GCV_GRID_STEP = 0.5
 _GCV_UNDEFINED = 1e300  # stands in for GCV = ∞ (n = tr H) inside the scalar minimiser
+# Knots whose 2-spans t_{j+2} − t_j are at least this many mean knot intervals make the coarsest
+# level of the conditioned basis. Measured against a 60-digit Reinsch solve (80 random sets of
+# 20–115 samples, with sites down to 1e-9 from an end or in clusters): 0.1 leaves the worst
+# error at 8e-11 of the data range, 0.25 at 3e-11, 0.5 and 1.0 at 6e-12.
+KNOT_SPACING_RATIO = 0.5
 _KNOT_MERGE = 1e-9  # knots closer than this fraction of the domain are merged
 _DOMAIN_SLACK = 1e-9  # sites this fraction of the domain outside it are clipped, not refused
 
@@ -345,11 +358,12 @@ class _Fit(NamedTuple):
 
 
 class _PenalisedLSQ:
-    """(Bᵀ W B + λ Ω) c = Bᵀ W y with equality constraints, in a basis that splits off lines.
+    """(Bᵀ W B + λ Ω) c = Bᵀ W y with equality constraints, in a well-conditioned basis.
 
-    Coefficients are c = Q a with Q orthogonal and Q[:, :2] spanning the coefficient vectors
-    of straight lines (constant 1 and the Greville abscissae reproduce 1 and s exactly), so
-    the transformed penalty Qᵀ Ω Q is set to exactly zero on those two.
+    Coefficients are c = T Q a: T maps the hierarchical basis of :func:`_conditioned_basis`
+    to B-spline coefficients, and Q is orthogonal with Q[:, :2] spanning the straight lines
+    (constant 1 and the Greville abscissae of the coarsest level reproduce 1 and s exactly),
+    so the transformed penalty is set to exactly zero on those two.
     """
 
     def __init__(self, knots: np.ndarray, sites: np.ndarray, values: np.ndarray, weights: np.ndarray):
@@ -357,19 +371,24 @@ class _PenalisedLSQ:
         self.values = values
         self.weights = weights
         self.n = len(sites)
-        n_coef = len(knots) - DEGREE - 1
+        basis = _conditioned_basis(knots)
+        self.Q, _ = np.linalg.qr(basis.lines, mode="complete")
+        self.G = basis.T @ self.Q  # B-spline coefficients c = G a
         self.design = BSpline.design_matrix(sites, knots, DEGREE).tocsr()
-        greville = np.array([knots[i + 1 : i + 1 + DEGREE].mean() for i in range(n_coef)])
-        lines = np.column_stack([np.ones(n_coef), greville - greville.mean()])
-        self.Q, _ = np.linalg.qr(lines, mode="complete")
         bwb = (self.design.T @ self.design.multiply(weights[:, None])).toarray()
-        self.gram = self.Q.T @ bwb @ self.Q
+        self.gram = self.G.T @ bwb @ self.G
         self.gram = (self.gram + self.gram.T) / 2.0
-        self.rhs = self.Q.T @ np.asarray(self.design.T @ (weights[:, None] * values))
-        omega = self.Q.T @ _roughness_matrix(knots) @ self.Q
+        self.rhs = self.G.T @ np.asarray(self.design.T @ (weights[:, None] * values))
+        omega_z = _roughness_matrix(knots, basis)
+        omega = self.Q.T @ omega_z @ self.Q
         self.penalty = np.zeros_like(omega)
         self.penalty[2:, 2:] = (omega[2:, 2:] + omega[2:, 2:].T) / 2.0
-        self.lam_ref = float(np.trace(self.gram) / np.trace(self.penalty))
+        # λ_ref from the well-spaced knots alone: the stiff functions of near-coincident knots
+        # would otherwise dominate tr Ω and shift the whole GCV search to tiny λ.
+        k = len(basis.members[0])
+        E = basis.T[:, :k]
+        self.lam_ref = float(np.trace(E.T @ bwb @ E) / np.trace(omega_z[:k, :k]))
+        self.intervals = k - DEGREE
 
     def rows(self, sites: Sequence[float]) -> np.ndarray:
         """Evaluation rows B(s_k) (k, n_coef) in the original B-spline basis."""
@@ -382,15 +401,20 @@ class _PenalisedLSQ:
         n_coef = self.gram.shape[0]
         m = rows.shape[0]
         A = self.gram + lam * self.penalty
-        C = rows @ self.Q
+        C = rows @ self.G
         K = np.block([[A, C.T], [C, np.zeros((m, m))]]) if m else A
         d = self.values.shape[1]
         rhs = np.zeros((n_coef + m, d + n_coef))
         rhs[:n_coef, :d] = self.rhs
         rhs[n_coef:, :d] = targets
         rhs[:n_coef, d:] = self.gram  # for tr H = tr(M Bᵀ W B), M the top-left of K⁻¹
-        # Symmetric equilibration: λ Ω and Bᵀ W B can differ by many orders of magnitude.
-        scale = 1.0 / np.sqrt(np.maximum(np.abs(K).max(axis=1), np.finfo(float).tiny))
+        # Symmetric equilibration: unit diagonal for the coefficients (λ Ω and Bᵀ W B can differ
+        # by many orders of magnitude), unit largest entry for each constraint row.
+        scale = np.empty(n_coef + m)
+        scale[:n_coef] = 1.0 / np.sqrt(np.maximum(np.diag(A), np.finfo(float).tiny))
+        if m:
+            row_max = np.abs(C * scale[None, :n_coef]).max(axis=1)
+            scale[n_coef:] = 1.0 / np.maximum(row_max, np.finfo(float).tiny)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
             try:
@@ -402,7 +426,7 @@ class _PenalisedLSQ:
         x = z[:n_coef] * scale[:n_coef, None]
         if not np.all(np.isfinite(x)):
             raise SplineError(f"the penalised least squares at λ = {lam:.3g} has no finite solution")
-        coef = self.Q @ x[:, :d]
+        coef = self.G @ x[:, :d]
         trace = float(np.trace(x[:, d:]))
         resid = self.values - self.design @ coef
         rss = float(np.sum(self.weights[:, None] * resid**2))
@@ -417,7 +441,7 @@ class _PenalisedLSQ:
             g = self.solve(self.lam_ref * 10.0**p, rows, targets).gcv
             return g if math.isfinite(g) else _GCV_UNDEFINED
 
-        intervals = np.count_nonzero(np.diff(self.knots) > 0)
+        intervals = self.intervals
         lo, hi = GCV_LOG10_LOW, 4.0 * math.log10(intervals) + GCV_LOG10_HIGH_ABOVE_INTERVALS4
         grid = np.arange(lo, hi + GCV_GRID_STEP / 2, GCV_GRID_STEP)
         scores = np.array([score(p) for p in grid])
@@ -433,17 +457,128 @@ class _PenalisedLSQ:
         return self.lam_ref * 10.0**best
 
 
-def _roughness_matrix(knots: np.ndarray) -> np.ndarray:
-    """Ω_kl = ∫ B_k''(s) B_l''(s) ds over the knot span, exact by Gauss–Legendre."""
-    n_coef = len(knots) - DEGREE - 1
+class _Basis(NamedTuple):
+    """Basis functions φ_k = Σ_i T_ik B_i (B the B-splines on the fit's knots), in blocks.
+
+    Block l holds B-splines of the knot vector ``levels[l]`` (indices ``members[l]``), a
+    subset of the fit's knots; T's columns are block after block.
+    """
+
+    T: np.ndarray  # (n_coef, n_coef)
+    levels: tuple[np.ndarray, ...]
+    members: tuple[np.ndarray, ...]
+
+    @property
+    def lines(self) -> np.ndarray:
+        """(n_coef, 2) basis coordinates of the constant 1 and the line s − mean (block 0)."""
+        coarse = self.levels[0]
+        n0 = len(coarse) - DEGREE - 1
+        greville = np.array([coarse[i + 1 : i + 1 + DEGREE].mean() for i in range(n0)])
+        lines = np.zeros((self.T.shape[1], 2))
+        lines[:n0, 0] = 1.0
+        lines[:n0, 1] = greville - greville.mean()
+        return lines
+
+
+def _conditioned_basis(knots: np.ndarray) -> _Basis:
+    """A basis of the spline space on ``knots`` whose penalised Gram matrix is well conditioned.
+
+    Where knots nearly coincide (two consecutive knot intervals together, or one interval
+    next to a clamped end, as short as δ) some B-splines bend sharply on that tiny span:
+    their penalty is ~ 1/δ³ and mixes with their smooth neighbours', so no diagonal scaling
+    makes the normal equations solvable. The same space has a hierarchical basis: the
+    B-splines of the knots whose 2-spans are at least ``KNOT_SPACING_RATIO`` mean intervals,
+    then, level by level with the minimum 2-span 10× smaller, as many B-splines of the finer
+    knot vector as knots were added (those farthest from the coarser space: column-pivoted
+    QR of its orthogonal complement). Each level's functions bend on their own scale, nearly
+    decoupled from the others', so a diagonal scaling equilibrates them. Coarse B-splines
+    are expressed on the full knots by Boehm's knot insertion (nonnegative weights).
+    """
+    a, b = float(knots[0]), float(knots[-1])
+    interior = list(knots[DEGREE + 1 : -DEGREE - 1])
+    min_span = KNOT_SPACING_RATIO * (b - a) / (len(interior) + 1)
+    kept: list[float] = []
+    levels: list[np.ndarray] = []
+    members: list[np.ndarray] = []
+    columns: list[np.ndarray] = []
+    while True:
+        for u in interior:
+            if u not in kept and _min_two_span(sorted([*kept, u]), a, b) >= min_span:
+                kept = sorted([*kept, u])
+        finer = np.concatenate([np.full(DEGREE + 1, a), kept, np.full(DEGREE + 1, b)])
+        to_full = _insertion_matrix(finer, knots)
+        if not levels:
+            chosen = np.arange(to_full.shape[1])
+        else:
+            coarser = _insertion_matrix(levels[-1], finer)
+            complement = scipy.linalg.null_space(coarser.T)
+            pivots = scipy.linalg.qr(complement.T, mode="r", pivoting=True)[1]
+            chosen = np.sort(pivots[: complement.shape[1]])
+        levels.append(finer)
+        members.append(chosen)
+        columns.append(to_full[:, chosen])
+        if len(kept) == len(interior):
+            break
+        min_span /= 10.0
+        if min_span < _KNOT_MERGE * (b - a):
+            min_span = 0.0
+    return _Basis(np.hstack(columns), tuple(levels), tuple(members))
+
+
+def _min_two_span(interior: list[float], a: float, b: float) -> float:
+    """The shortest nonzero t_{j+2} − t_j of the clamped knot vector with these interior knots."""
+    t = np.concatenate([np.full(DEGREE + 1, a), interior, np.full(DEGREE + 1, b)])
+    spans = t[2:] - t[:-2]
+    return float(spans[spans > 0].min())
+
+
+def _insertion_matrix(coarse: np.ndarray, fine: np.ndarray) -> np.ndarray:
+    """E with BSpline(fine, E c) = BSpline(coarse, c), ``coarse`` a subset of ``fine``.
+
+    Boehm's knot insertion ("Inserting new knots into B-spline curves", Computer-Aided Design
+    12(4), 1980), one knot at a time: every new coefficient is a convex combination of two old.
+    """
+    E = np.eye(len(coarse) - DEGREE - 1)
+    t = np.asarray(coarse, dtype=float)
+    missing = list(fine)
+    for u in coarse:
+        missing.remove(u)
+    for u in missing:
+        mu = int(np.searchsorted(t, u, side="right")) - 1  # t[mu] ≤ u < t[mu + 1]
+        new = np.empty((E.shape[0] + 1, E.shape[1]))
+        new[: mu - DEGREE + 1] = E[: mu - DEGREE + 1]
+        for i in range(mu - DEGREE + 1, mu + 1):
+            alpha = (u - t[i]) / (t[i + DEGREE] - t[i])
+            new[i] = alpha * E[i] + (1.0 - alpha) * E[i - 1]
+        new[mu + 1 :] = E[mu:]
+        E = new
+        t = np.insert(t, mu + 1, u)
+    return E
+
+
+def _roughness_matrix(knots: np.ndarray, basis: _Basis | None = None) -> np.ndarray:
+    """Ω_kl = ∫ φ_k''(s) φ_l''(s) ds over the knot span, exact by Gauss–Legendre.
+
+    φ are the B-splines on ``knots``, or the columns of ``basis`` (each evaluated directly, not
+    through T: on a tiny interval the B-splines' second derivatives are ~ 1/δ² and cancel in T).
+    """
     lo, hi = knots[:-1], knots[1:]
     keep = hi > lo
     lo, hi = lo[keep], hi[keep]
     half, mid = (hi - lo) / 2.0, (hi + lo) / 2.0
     xq = (mid[:, None] + half[:, None] * _GL_NODES).ravel()
     wq = (half[:, None] * _GL_WEIGHTS).ravel()
-    d2 = BSpline(knots, np.eye(n_coef), DEGREE).derivative(2)(xq)  # (n_quad, n_coef)
+    if basis is None:
+        d2 = _second_derivatives(knots, xq)  # (n_quad, n_coef)
+    else:
+        d2 = np.hstack([_second_derivatives(t, xq)[:, k] for t, k in zip(basis.levels, basis.members)])
     return d2.T @ (wq[:, None] * d2)
+
+
+def _second_derivatives(knots: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """B_k''(x) of every cubic B-spline on ``knots``, (len(x), n_coef)."""
+    n_coef = len(knots) - DEGREE - 1
+    return BSpline(knots, np.eye(n_coef), DEGREE).derivative(2)(x)
 
 
 def _knot_vector(
