@@ -89,6 +89,19 @@ def test_program_round_trip_and_tolerance_trade_off(learned):
     assert sizes[0] >= sizes[1] >= sizes[2] and sizes[0] > sizes[2]
 
 
+def test_bundle_figure_names_its_views_and_axes(learned, tmp_path):
+    from prvd.learn.plots import plot_bundles
+
+    fig = plot_bundles(learned, tmp_path / "bundle.png")
+    assert (tmp_path / "bundle.png").stat().st_size > 0
+    axes = np.array(fig.axes).reshape(-1, 2)
+    assert len(axes) == 1 + len(learned.features)  # the TCP, then each feature
+    for top, side in axes:
+        assert top.get_title().endswith("x–y top view") and side.get_title().endswith("x–z side view")
+        assert (top.get_xlabel(), top.get_ylabel()) == ("x [mm]", "y [mm]")
+        assert (side.get_xlabel(), side.get_ylabel()) == ("x [mm]", "z [mm]")
+
+
 def test_learn_command_writes_every_output(truth_set, tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["learn", str(truth_set[0].parent), "--out", str(out), "-q"]) == 0

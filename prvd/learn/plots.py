@@ -4,9 +4,13 @@ the speed profile with its nodes and sub-tasks (Fig. 6)."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 SEGMENT_COLOURS = {
     "rest": "#dddddd", "reach": "#cfe3f7", "approach": "#a9cdf0", "grasp": "#f7d9a8",
@@ -34,8 +38,23 @@ def _hull_outline(ax, pts2d: np.ndarray, **kw) -> None:
     ax.fill(pts2d[v, 0], pts2d[v, 1], **kw)
 
 
-def plot_bundles(learned, path: str | Path) -> None:
-    """Top (x–y) and side (x–z) projections of each bundle with the optimal path inside."""
+# The two projections of every bundle row: (horizontal axis, vertical axis) as indices into
+# (x, y, z), and the view's name.
+BUNDLE_VIEWS = ((0, 1, "x–y top view"), (0, 2, "x–z side view"))
+_AXIS_NAMES = "xyz"
+
+
+def plot_bundles(learned, path: str | Path) -> Figure:
+    """Top (x–y) and side (x–z) projections of each bundle with the optimal path inside.
+
+    Args:
+        learned: The ``Learned`` result of :func:`prvd.learn.learn`; positions in [m], drawn in [mm].
+        path: The PNG to write.
+
+    Returns:
+        The (closed) matplotlib Figure, one row per bundle (the TCP, then each feature) and one
+        column per view of ``BUNDLE_VIEWS``, for inspection.
+    """
     plt = _plt()
     rows = [("TCP", [e.position for e in learned.demos], learned.path.position, learned.alignment.points)]
     for name, paths in learned.features.items():
@@ -44,7 +63,7 @@ def plot_bundles(learned, path: str | Path) -> None:
         rows.append((name, paths, None, aligned))
     fig, axes = plt.subplots(len(rows), 2, figsize=(10, 3.6 * len(rows)), squeeze=False)
     for (name, demos, optimal, aligned), pair in zip(rows, axes):
-        for ax, (i, j, label) in zip(pair, ((0, 1, "y"), (0, 2, "z"))):
+        for ax, (i, j, view) in zip(pair, BUNDLE_VIEWS):
             allpts = np.concatenate(demos) * 1e3
             _hull_outline(ax, allpts[:, [i, j]], color="#deebf7", alpha=0.6, lw=0,
                           label="bundle: convex hull")
@@ -54,23 +73,24 @@ def plot_bundles(learned, path: str | Path) -> None:
                                      np.sin(np.linspace(0, 2 * np.pi, 12))], axis=1)
                 for k in range(len(aligned)):
                     section = aligned[k][:, [i, j]] * 1e3
-                    label = "bundle: tube of aligned moments" if k == 0 else None
+                    tube = "bundle: tube of aligned moments" if k == 0 else None
                     _hull_outline(ax, (section[:, None] + ring[None]).reshape(-1, 2), color="#3182bd",
-                                  alpha=0.12, lw=0, label=label)
+                                  alpha=0.12, lw=0, label=tube)
             for d in demos:
                 ax.plot(d[:, i] * 1e3, d[:, j] * 1e3, lw=0.7, color="#6b6b6b", alpha=0.8)
             if optimal is not None:
                 ax.plot(optimal[:, i] * 1e3, optimal[:, j] * 1e3, lw=2.2, color="#d62728",
                         label="optimal smooth path")
-            ax.set_xlabel("x [mm]")
-            ax.set_ylabel(f"{label} [mm]")
-            ax.set_title(f"trajectory bundle of the {name}: x–{label} projection")
+            ax.set_xlabel(f"{_AXIS_NAMES[i]} [mm]")
+            ax.set_ylabel(f"{_AXIS_NAMES[j]} [mm]")
+            ax.set_title(f"trajectory bundle of the {name}: {view}")
             ax.set_aspect("equal", adjustable="datalim")
             ax.grid(alpha=0.3)
         pair[0].legend(loc="best", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+    return fig
 
 
 def plot_speed_profile(learned, path: str | Path) -> None:
