@@ -29,7 +29,7 @@ def test_every_mjcf_piece_compiles_and_steps(path):
 
 @pytest.mark.parametrize("task", ["pick_place", "stack", None])
 def test_task_scene_steps_one_second_and_renders(task):
-    model = compile_model(compose_demo_scene(get_task(task).layout() if task else None, RIG))
+    model = compile_model(compose_demo_scene(get_task(task).layout(None) if task else None, RIG))
     data = mujoco.MjData(model)
     hand = GlovedHand(model, data)
     rng = np.random.default_rng(0)

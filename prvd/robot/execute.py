@@ -11,7 +11,8 @@ fingers' friction alone. Every fifth physics step is scored: the TCP against the
 path, the Jacobian's singular values, the joint-limit margin, and the arm's contacts. A
 contact between a finger pad and the manipulated object is the grasp; any other contact of
 the arm counts as a collision, and contacts with the table are also reported with their
-depth. Success is the task's own criterion (:meth:`prvd.world.TaskLayout.succeeded`).
+depth. Success is the task's own criterion, judged by its monitor
+(:class:`prvd.world.tasks.TaskMonitor`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import numpy as np
 
 from .. import __version__
 from ..program import GripperMotion, JointMotion, LinearMotion, Program, Wait, resolve_motions
+from ..world import TaskLayout, get_task
 from ..world.workcell import TABLETOP_GEOM, VIEW_CAMERA
 from .arm import FINGER_JOINTS
 from .errors import RobotError
@@ -65,6 +67,7 @@ class ExecutionReport:
     table_max_depth_mm: float
     object_error_mm: float
     object_lifted_m: float
+    task_metrics: dict
     ik_ms_per_waypoint: float
     real_time_factor: float
     seed: int = 0
@@ -124,6 +127,7 @@ def execute_program(
     task: str = "pick_place",
     *,
     base=None,
+    layout: TaskLayout | None = None,
     learned_path=None,
     seed: int = 0,
     where: str = "program",
@@ -136,6 +140,7 @@ def execute_program(
         program: The program.
         robot: "ur5e" or "puma560".
         task: The task whose objects stand in the workcell.
+        layout: The task's layout (where its objects stand); the task's nominal one when None.
         base: Where the arm stands: a :class:`prvd.world.RobotBase` or (position [m], yaw
             [rad]); the arm's default placement in the workcell when None.
         learned_path: A :class:`prvd.learn.LearnedPath` to score against, if any.
@@ -149,7 +154,8 @@ def execute_program(
         UnreachablePose: A pose of the program is out of reach.
         RobotError: Planning failed.
     """
-    model, data, arm, layout, base = build_scene(robot, task, base, (640, 480) if video else (320, 240))
+    model, data, arm, layout, base = build_scene(robot, task, base, (640, 480) if video else (320, 240),
+                                                 layout=layout)
     dt = float(model.opt.timestep)
     planner = Planner(robot, base, dt, where)
     motions = resolve_motions(program, chord_tolerance=0.001)
@@ -201,8 +207,8 @@ def execute_program(
     margin = np.inf
     collisions, table_steps, table_depth = 0, 0, 0.0
     lo, hi = arm.spec.joint_ranges[:, 0], arm.spec.joint_ranges[:, 1]
-    lift = 0.0
-    z0 = float(data.xpos[obj][2])
+    monitor = get_task(task).monitor(layout, model)
+    monitor.step(data)
     recorder = _Recorder(model, video, video_fps, dt) if video else None
     wall0 = time.perf_counter()
     settle_steps = int(round(0.05 / dt))
@@ -247,7 +253,7 @@ def execute_program(
                         table_depth = max(table_depth, -float(c.dist))
                 collisions += collided
                 table_steps += on_table
-                lift = max(lift, float(data.xpos[obj][2]) - z0)
+                monitor.step(data)
         executed = np.array(executed)
         if chunk.kind not in ("CLOSE", "OPEN", "DELAY") and len(executed):
             tcp_err.append(_polyline_distance(executed, chunk.reference))
@@ -264,10 +270,10 @@ def execute_program(
     path_err = None
     if learned_path is not None and path_pts:
         path_err = _polyline_distance(np.concatenate(path_pts), learned_path.position)
-    object_error = layout.placement_error(data.xpos[obj])
+    verdict = monitor.result(data)
     return ExecutionReport(
         robot=robot, task=task, program=where,
-        success=layout.succeeded(data.xpos[obj], lift),
+        success=verdict.success,
         duration_s=sim_time,
         tcp_rms_error_mm=1e3 * float(np.sqrt(np.mean(err**2))), tcp_max_error_mm=1e3 * float(err.max()),
         path_rms_error_mm=None if path_err is None else 1e3 * float(np.sqrt(np.mean(path_err**2))),
@@ -276,7 +282,8 @@ def execute_program(
         near_singular_commands=sorted(int(c) + 1 for c in near),
         joint_limit_margin_deg=float(np.degrees(margin)), collision_steps=collisions,
         table_contact_steps=table_steps, table_max_depth_mm=1e3 * table_depth,
-        object_error_mm=1e3 * object_error, object_lifted_m=lift,
+        object_error_mm=1e3 * verdict.object_error_m, object_lifted_m=verdict.object_lifted_m,
+        task_metrics=dict(verdict.metrics),
         ik_ms_per_waypoint=1e3 * planner.ik_time / max(planner.ik_count, 1),
         real_time_factor=sim_time / wall if wall > 0 else float("nan"), seed=seed,
     )

@@ -37,7 +37,11 @@ def attach_arm(root: mjcf.RootElement, robot: str, base: RobotBase) -> None:
 
 
 def build_scene(
-    robot: str, task: str, base: RobotBase | tuple | None = None, image_size: tuple[int, int] = (320, 240)
+    robot: str,
+    task: str,
+    base: RobotBase | tuple | None = None,
+    image_size: tuple[int, int] = (320, 240),
+    layout: TaskLayout | None = None,
 ) -> RobotScene:
     """``task``'s world with ``robot`` standing at ``base`` (its default placement when None).
 
@@ -46,10 +50,12 @@ def build_scene(
         task: A task of :data:`prvd.world.TASKS`.
         base: Where the arm stands.
         image_size: (width, height) [px] the world's view camera ``view`` can render at.
+        layout: Where the task's objects stand; the task's nominal layout when None.
     """
     arm_spec(robot)
     base = as_base(base, robot)
-    layout = get_task(task).layout()
+    task_spec = get_task(task)
+    layout = layout or task_spec.layout(None)
     root = compose_world(layout.objects, layout.targets, offscreen=image_size)
     add_view_camera(root.worldbody, VIEW_CAMERA, VIEW_EYE, VIEW_TARGET, VIEW_FOVY_DEG)
     attach_arm(root, robot, base)

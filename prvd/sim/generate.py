@@ -131,7 +131,7 @@ def _write_demo(
     tmp: Path, task_name: str, seed: int, rig: StereoRigSpec, fps: float, video: str,
     on_frame: Callable[[int, int], None] | None,
 ) -> dict:
-    layout = get_task(task_name).layout()
+    layout = get_task(task_name).layout(None)
     model = compile_model(compose_demo_scene(layout, rig))
     data = mujoco.MjData(model)
     hand = GlovedHand(model, data)

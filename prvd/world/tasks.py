@@ -2,14 +2,18 @@
 success is judged.
 
 The demonstrator (``prvd.sim``) scripts a person doing a task in this world; the robot
-(``prvd.robot``) runs a program in the same world and is scored by the same criterion.
+(``prvd.robot``) runs a program in the same world and is scored by the same criterion. A
+run is judged by the task's :class:`TaskMonitor`: made once the scene is compiled, told the
+state at every scored step (:meth:`TaskMonitor.step`), and asked for the verdict once the
+objects have settled (:meth:`TaskMonitor.result`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 
 from ..errors import UnknownNameError
@@ -54,10 +58,56 @@ class TaskLayout:
         return self.placement_error(object_position) < self.goal_tolerance and lift > self.min_lift
 
 
+@dataclass(frozen=True)
+class TaskResult:
+    """The verdict on one run of a task.
+
+    Attributes:
+        success: The task's criterion held.
+        object_error_m: Distance [m] of the manipulated object from its goal at the end.
+        object_lifted_m: Highest the manipulated object rose above its start [m].
+        metrics: Further task-specific measures, units in the keys (``balls_in_bowl_fraction``,
+            ``insertion_depth_mm``, ...).
+    """
+
+    success: bool
+    object_error_m: float
+    object_lifted_m: float
+    metrics: dict[str, float] = field(default_factory=dict)
+
+
+class TaskMonitor:
+    """Watches a pick-and-place run: how high the manipulated object went, where it ended.
+
+    Args:
+        layout: The task's layout.
+        model: The compiled scene (demonstrator's or robot's) holding the layout's objects.
+    """
+
+    def __init__(self, layout: TaskLayout, model: mujoco.MjModel):
+        self.layout = layout
+        self.body = model.body(f"{layout.manipulated}/").id
+        self.z0: float | None = None
+        self.lift = 0.0
+
+    def step(self, data: mujoco.MjData) -> None:
+        """Records the state at one scored step."""
+        z = float(data.xpos[self.body][2])
+        if self.z0 is None:
+            self.z0 = z
+        self.lift = max(self.lift, z - self.z0)
+
+    def result(self, data: mujoco.MjData) -> TaskResult:
+        """The verdict, from the final (settled) state."""
+        position = data.xpos[self.body]
+        return TaskResult(self.layout.succeeded(position, self.lift), self.layout.placement_error(position),
+                          self.lift)
+
+
 BLOCK = (0.035, 0.035, 0.04)  # [m] full size of scenes/objects/block.xml
 
 
-def _pick_place_layout() -> TaskLayout:
+def _pick_place_layout(rng: np.random.Generator | None = None) -> TaskLayout:
     return TaskLayout(
         objects=(ObjectPlacement("block", "block", (-0.12, -0.03, BLOCK[2] / 2)),),
         targets=(("goal", (0.13, 0.07, 0.0)),),
@@ -67,7 +117,7 @@ def _pick_place_layout() -> TaskLayout:
     )
 
 
-def _stack_layout() -> TaskLayout:
+def _stack_layout(rng: np.random.Generator | None = None) -> TaskLayout:
     base = (0.11, 0.05, 0.02)  # centre of scenes/objects/base_block.xml, 40 mm tall
     return TaskLayout(
         objects=(
@@ -83,11 +133,19 @@ def _stack_layout() -> TaskLayout:
 
 @dataclass(frozen=True)
 class Task:
-    """A task: its name, what it asks for, and its layout."""
+    """A task: its name, what it asks for, its layout and how a run of it is judged.
+
+    Attributes:
+        name: The task's name.
+        description: What it asks for, in a phrase.
+        layout: The layout: the nominal one for None, else one drawn with the generator.
+        monitor: Makes the monitor that judges a run in a compiled scene.
+    """
 
     name: str
     description: str
-    layout: Callable[[], TaskLayout]
+    layout: Callable[[np.random.Generator | None], TaskLayout]
+    monitor: Callable[[TaskLayout, mujoco.MjModel], TaskMonitor] = TaskMonitor
 
 
 TASKS: dict[str, Task] = {
