@@ -4,7 +4,9 @@ The demonstrations sample a known smooth path with σ = 2 mm noise per coordinat
 the tracker's accuracy at 1 m. Tolerances come from the theory of linear smoothers (the
 variance σ² ν / n of a smoother with ν effective parameters), from the exact limits of the
 smoothing spline (interpolation, the least-squares line), from scipy's independent
-smoothing spline, or from the 1e-9 tolerance the constraints are documented to meet.
+smoothing spline, from a 60-digit Reinsch solve and the error bound of a backward-stable
+solve, from weak duality for the distance-constrained optimum, or from the 1e-9 tolerance
+the constraints are documented to meet.
 """
 
 import math
@@ -12,6 +14,8 @@ from decimal import Decimal, getcontext
 
 import numpy as np
 import pytest
+import scipy.linalg
+import scipy.optimize
 from scipy.interpolate import BSpline, make_interp_spline, make_smoothing_spline
 from scipy.optimize import minimize_scalar
 
@@ -180,6 +184,155 @@ def test_distance_constraints_hold_and_active_ones_lie_on_the_sphere():
         assert dist <= radius + CONSTRAINT_TOL
         if k in fit.active_distance_constraints:
             assert abs(dist - radius) < CONSTRAINT_TOL
+
+
+class EqOneProblem:
+    """Eq. 1 on a given knot vector, built independently of the fitter: plain cubic B-splines,
+    the penalty by 3-point Gauss–Legendre (exact for B''², quadratic per interval), and the
+    whitened cost J(c) − J(c_free) = ‖Lᵀ (c − c_free)‖², M = Bᵀ W B + λ Ω = L Lᵀ."""
+
+    def __init__(self, knots, demos, lam):
+        s, y, w = _pooled(demos)
+        n_coef = len(knots) - 4
+        B = BSpline.design_matrix(s, knots, 3).toarray()
+        lo, hi = knots[:-1][np.diff(knots) > 0], knots[1:][np.diff(knots) > 0]
+        nodes, weights = np.polynomial.legendre.leggauss(3)
+        xq = ((lo + hi)[:, None] + (hi - lo)[:, None] * nodes).ravel() / 2
+        wq = ((hi - lo)[:, None] * weights).ravel() / 2
+        D2 = BSpline(knots, np.eye(n_coef), 3).derivative(2)(xq)
+        self.knots, self.lam, self.s, self.y, self.w, self.xq, self.wq = knots, lam, s, y, w, xq, wq
+        self.L = np.linalg.cholesky(B.T @ (w[:, None] * B) + lam * D2.T @ (wq[:, None] * D2))
+        self.c_free = scipy.linalg.cho_solve((self.L, True), B.T @ (w[:, None] * y))
+
+    def cost(self, spline):
+        """The objective of eq. 1 (general form) of any spline, [m²]."""
+        data = np.sum(self.w[:, None] * (self.y - spline(self.s)) ** 2)
+        return data + self.lam * np.sum(self.wq[:, None] * spline.derivative(2)(self.xq) ** 2)
+
+    def reduced(self, sites):
+        """The values at ``sites`` as P₀ + A β over whitened coordinates β (len(sites), d).
+
+        Moving the coefficients by L⁻ᵀ z costs ‖z‖², and only z's component in the span of
+        L⁻¹ B(s_k)ᵀ changes the values at the sites: so a constrained optimum has z = Φ β, Φ an
+        orthonormal basis of that span, and costs ‖β‖² more than the free fit.
+        """
+        rows = BSpline.design_matrix(np.asarray(sites, dtype=float), self.knots, 3).toarray()
+        self.Phi = np.linalg.qr(scipy.linalg.solve_triangular(self.L, rows.T, lower=True))[0]
+        A = rows @ scipy.linalg.solve_triangular(self.L.T, self.Phi, lower=False)
+        return rows @ self.c_free, A
+
+    def beta(self, coef):
+        """β of a coefficient vector, and the part of L^T (c − c_free) outside Φ's span."""
+        z = self.L.T @ (coef - self.c_free)
+        beta = self.Phi.T @ z
+        return beta, z - self.Phi @ beta
+
+
+def _radial_projection_fit(demos, lam, balls, points):
+    """The old heuristic: pin each violated ball to the radial projection of the current point."""
+    pins = {}
+    while True:
+        pinned = list(points) + list(pins.values())
+        fit = fit_smoothing_spline(demos, lam, point_constraints=pinned, domain=(0.0, 1.0))
+        added = False
+        for k, (s, centre, radius) in enumerate(balls):
+            dist = np.linalg.norm(fit(s) - centre)
+            if k not in pins and dist > radius + CONSTRAINT_TOL:
+                pins[k] = (s, centre + radius * (fit(s) - centre) / dist)
+                added = True
+        if not added:
+            return fit
+
+
+def test_clustered_distance_constraints_are_solved_to_optimality():
+    # As prvd/robot/singular.py makes them: 8 balls of 1 mm at moments close together, centres
+    # 3 mm off the path and scattered by 0.7 mm; and a point constraint at the end.
+    rng = np.random.default_rng(12)
+    demos = []
+    for samples in (90, 100, 110):  # evenly spaced in each demo's normalised time
+        s = np.linspace(0.0, 1.0, samples)
+        demos.append((s, path(s) + rng.normal(0.0, SIGMA, (samples, 3))))
+    free = fit_smoothing_spline(demos, domain=(0.0, 1.0))
+    lam = free.lam
+    direction = np.array([0.0, 0.6, 0.8])
+    balls = [
+        (s, free(s) + 0.003 * direction + rng.normal(0.0, 0.0007, 3), 0.001)
+        for s in np.linspace(0.42, 0.5, 8)
+    ]
+    pin = (1.0, path(1.0))
+    fit = fit_smoothing_spline(
+        demos, lam, point_constraints=[pin], distance_constraints=balls, domain=(0.0, 1.0)
+    )
+
+    # Feasible: the pin to CONSTRAINT_TOL, every ball, and the active ones on their sphere.
+    assert np.abs(fit(pin[0]) - pin[1]).max() < CONSTRAINT_TOL
+    dist = np.array([np.linalg.norm(fit(s) - c) for s, c, _ in balls])
+    assert np.all(dist <= 0.001 + CONSTRAINT_TOL)
+    active = list(fit.active_distance_constraints)
+    assert len(active) >= 2 and np.all(np.abs(dist[active] - 0.001) < CONSTRAINT_TOL)
+
+    # KKT in whitened coordinates: cost ‖β‖², X = P₀ + A β (rows: the balls, then the pin).
+    eq1 = EqOneProblem(fit.spline.t, demos, lam)
+    sites = [s for s, _, _ in balls] + [pin[0]]
+    P0, A = eq1.reduced(sites)
+    beta, outside = eq1.beta(fit.spline.c)
+    # The optimum lies in the span, to round-off: c − c_free is ~1e-3 of c, which the fit
+    # meets to ~1e-13 (the exact-reference test above), so ~1e-10 relative; 1e-9 allowed.
+    assert np.linalg.norm(outside) < 1e-9 * np.linalg.norm(beta)
+    X = P0 + A @ beta
+    centres = np.array([c for _, c, _ in balls])
+    # Stationarity: 2β + Σ_active μ_k ∇‖X_k − c_k‖² + Σ_j ν_j ∇X_pin,j = 0 with μ ≥ 0.
+    grads = [2.0 * np.outer(A[k], X[k] - centres[k]).ravel() for k in active]
+    grads += [np.outer(A[-1], np.eye(3)[j]).ravel() for j in range(3)]
+    lower = np.r_[np.zeros(len(active)), np.full(3, -np.inf)]
+    kkt = scipy.optimize.lsq_linear(np.array(grads).T, -2.0 * beta.ravel(), bounds=(lower, np.inf))
+    mu, nu = kkt.x[: len(active)], kkt.x[len(active) :]
+    assert np.linalg.norm(kkt.fun) < 1e-8 * np.linalg.norm(2.0 * beta)  # round-off, as above
+    assert np.all(mu > 0)  # every active ball pushes
+    # Weak duality: with these μ ≥ 0 and ν, min over β of the Lagrangian is a lower bound on
+    # the cost of every feasible point, however far from ours. Ours is within 1 ppm of it, so
+    # no feasible perturbation costs less (the heuristic was 2500 % above).
+    D = np.zeros(len(sites))
+    D[active] = mu
+    hessian = np.eye(len(sites)) + A.T @ (D[:, None] * A)
+    e = P0 - np.vstack([centres, pin[1]])
+    b = -np.linalg.solve(hessian, A.T @ (D[:, None] * e) + 0.5 * np.outer(A[-1], nu))
+    Xb = P0 + A @ b
+    lagrangian = np.sum(b**2) + D @ (np.sum((Xb - np.vstack([centres, pin[1]])) ** 2, axis=1) - 0.001**2)
+    lower_bound = lagrangian + nu @ (Xb[-1] - pin[1])
+    ours = np.sum(beta**2)
+    assert ours - lower_bound < 1e-6 * ours
+
+    # The whitened cost is eq. 1's: the fit's objective exceeds the free fit's by ‖β‖².
+    free_here = BSpline(fit.spline.t, eq1.c_free, 3)
+    assert eq1.cost(fit.spline) - eq1.cost(free_here) == pytest.approx(ours, rel=1e-6)
+
+    # An independent solve (SLSQP from several starts) gets no lower, and the old projection
+    # heuristic costs more.
+    def violation(b):
+        Xs = P0 + A @ b.reshape(len(sites), 3)
+        return np.r_[(0.001**2 - np.sum((Xs[:-1] - centres) ** 2, axis=1)) / 0.001**2]
+
+    best = math.inf
+    for start in range(4):
+        b0 = np.zeros(beta.size) if start == 0 else rng.normal(0.0, np.sqrt(ours), beta.size)
+        res = scipy.optimize.minimize(
+            lambda b: b @ b,
+            b0,
+            jac=lambda b: 2 * b,
+            method="SLSQP",
+            options={"ftol": 1e-15, "maxiter": 500},
+            constraints=[
+                {"type": "ineq", "fun": violation},
+                {"type": "eq", "fun": lambda b: (P0[-1] + A[-1] @ b.reshape(len(sites), 3) - pin[1]) / 0.001},
+            ],
+        )
+        if violation(res.x).min() > -1e-8:
+            best = min(best, res.fun)
+    assert ours <= best * (1 + 1e-6) and best <= ours * (1 + 1e-6)
+    radial = _radial_projection_fit(demos, lam, balls, [pin])
+    radial_cost = EqOneProblem(radial.spline.t, demos, lam).cost(radial.spline)
+    assert radial_cost - eq1.cost(free_here) > 2.0 * ours  # here 26× the optimum's increase
 
 
 def test_gcv_lambda_beats_a_hundred_times_smaller_and_larger():
@@ -505,6 +658,13 @@ BAD_FITS = [
             [(S, V)], point_constraints=[(0.5, V[0])], distance_constraints=[(0.5, V[0] + 0.1, 0.01)]
         ),
         "cannot hold",
+    ),
+    (
+        "balls too close",  # feasible, but a 2 cm jump within 2e-9 of the domain is beyond round-off
+        lambda: fit_smoothing_spline(
+            [(S, V)], 1e-3, distance_constraints=[(0.5, V[5] + 0.01, 1e-6), (0.5 + 2e-9, V[5] - 0.01, 1e-6)]
+        ),
+        "too close together",
     ),
     ("paper columns", lambda: fit_paper_spline([np.zeros((10, 2))]), r"demo 0: expected an \(N_j, 3\)"),
     ("paper nan", lambda: fit_paper_spline([np.column_stack([S, np.full(10, np.nan), S])]), "finite"),

@@ -47,18 +47,30 @@ regression with O'Sullivan penalized splines", Aust. N. Z. J. Stat. 50(2), 2008)
   sum of squares summed over the d components and H the hat matrix (fitted values = H y).
   GCV is evaluated on a grid of log λ and refined by bounded scalar minimisation on log λ.
 - Point constraints P(s_k) = p_k are equality constraints solved through the KKT system.
-  Distance constraints ‖P(s_k) − centre_k‖ ≤ radius_k (how the execution stage keeps the
-  path inside the trajectory bundle and away from singularities) are solved by an
-  active-set iteration: fit, find the violated ones, add for each the equality
-  P(s_k) = centre_k + radius_k (P(s_k) − centre_k)/‖P(s_k) − centre_k‖ (its current point
-  projected onto the sphere), re-fit, and repeat until none is violated by more than
-  ``CONSTRAINT_TOL``. Constraints are only ever added, so this ends after at most as many
-  re-fits as there are distance constraints. It is a projection heuristic: the result meets
-  every constraint but need not be the exact inequality-constrained optimum.
+- Distance constraints ‖P(s_k) − centre_k‖ ≤ radius_k (how the execution stage keeps the
+  path inside the trajectory bundle and away from singularities) make the fit a convex
+  second-order cone program: the penalised least squares above (a convex quadratic in the
+  B-spline coefficients) with one cone per constraint. It is solved exactly, in two steps.
+  The fit with values X fixed at the m constrained sites is linear in X and costs
+  tr((X − X₀)ᵀ Σ⁻¹ (X − X₀)) more than the fit without them (X₀ its values there, Σ an m × m
+  Schur complement of the KKT system), so the whole problem is the nearest point X to X₀ in
+  the metric Σ⁻¹ within a product of balls: m·d unknowns. Clarabel, an interior-point conic
+  solver, solves that small problem; Newton's method on its KKT conditions then refines the
+  answer to round-off and certifies it (multipliers ≥ 0 on the spheres, the others inside);
+  the fit is finally solved with the active ones as point constraints. The projection
+  heuristic used before (pin each violated constraint to the radial projection of the
+  unconstrained point) was not optimal: on a learned pick-and-place path with 8 balls of
+  1 mm clustered along it, centres 3 mm off and scattered by 0.5–1 mm, its path lay 1.6–1.9
+  mm from the optimum and raised the cost over the unconstrained fit 3× as much.
+
+Cost: a fit with q ≤ ``MAX_INTERIOR_KNOTS`` + 4 coefficients and m constraints solves dense
+(q + m) × (q + m) systems, O(q³): about 5 ms at a given λ with q ≈ 130 (7 ms with 8 distance
+constraints), and ~35 solves for the GCV search (about 35 ms), with one BLAS thread.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 import warnings
 from collections.abc import Sequence
@@ -67,6 +79,7 @@ from typing import NamedTuple
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
 from scipy.interpolate import BSpline
 from scipy.optimize import minimize_scalar
 
@@ -96,6 +109,17 @@ _GCV_UNDEFINED = 1e300  # stands in for GCV = ∞ (n = tr H) inside the scalar m
 KNOT_SPACING_RATIO = 0.5
 _KNOT_MERGE = 1e-9  # knots closer than this fraction of the domain are merged
 _DOMAIN_SLACK = 1e-9  # sites this fraction of the domain outside it are clipped, not refused
+# Distance constraints (:func:`_nearest_in_balls`), in the unitless u = (X − centre) / radius.
+# Clarabel runs to 1e-10 (its defaults are 1e-8); a ball within 1e-5 of its sphere then
+# starts in the active set (an optimality gap ε leaves u uncertain by ~√ε). Newton meets the
+# KKT conditions to 1e-12, or to its round-off floor ε cond(I + Σ diag μ) where multipliers
+# are huge (balls far off the path at nearly coincident sites), accepted up to 1e-6 (1 nm on
+# a 1 mm radius); it converges quadratically, so 50 steps is a generous cap.
+_BALL_CLARABEL_TOL = 1e-10
+_BALL_ACTIVE_TOL = 1e-5
+_BALL_KKT_TOL = 1e-12
+_BALL_FLOOR_TOL = 1e-6
+_BALL_NEWTON_STEPS = 50
 
 
 class SplineError(PrvdError):
@@ -215,7 +239,8 @@ def fit_smoothing_spline(
         point_constraints: Pairs (s_k, p_k (d,)) with P(s_k) = p_k exactly (to
             ``CONSTRAINT_TOL``), at distinct sites inside the domain.
         distance_constraints: Triples (s_k, centre_k (d,), radius_k > 0) with
-            ‖P(s_k) − centre_k‖ ≤ radius_k, at distinct sites inside the domain.
+            ‖P(s_k) − centre_k‖ ≤ radius_k (centre and radius in the units of the values),
+            at distinct sites inside the domain; the fit is the exact optimum under them.
         domain: (start, end) of s; default the range of the samples. Samples and
             constraint sites must lie inside it.
 
@@ -225,7 +250,8 @@ def fit_smoothing_spline(
 
     Raises:
         SplineError: On malformed input (shapes, non-finite values, too few samples, sites
-            outside the domain, bad constraints) or constraints that cannot be met together.
+            outside the domain, bad constraints), constraints that cannot be met together,
+            or distance constraints the conic solver fails on.
     """
     sites, values, weights = _stack_demos(demos)
     d = values.shape[1]
@@ -255,24 +281,21 @@ def fit_smoothing_spline(
     if lam is None:
         lam = problem.choose_lam(point_rows, point_targets)
 
+    fit = problem.solve(lam, point_rows, point_targets)
     sphere_rows = problem.rows([s for s, _, _ in spheres])
-    active: dict[int, np.ndarray] = {}
-    while True:
-        order = sorted(active)
-        rows = np.vstack([point_rows, sphere_rows[order]]) if order else point_rows
-        targets = np.vstack([point_targets, *[active[k][None] for k in order]]) if order else point_targets
-        fit = problem.solve(lam, rows, targets)
-        if not spheres:
-            break
-        at = sphere_rows @ fit.coef  # P(s_k) for every distance constraint
-        violated = []
-        for k, (_, centre, radius) in enumerate(spheres):
-            dist = float(np.linalg.norm(at[k] - centre))
-            if k not in active and k not in pinned and dist > radius + CONSTRAINT_TOL:
-                violated.append(k)
-                active[k] = centre + radius * (at[k] - centre) / dist
-        if not violated:
-            break
+    free = [k for k in range(len(spheres)) if k not in pinned]
+    active: list[int] = []
+    if free:
+        centres = np.array([spheres[k][1] for k in free])
+        radii = np.array([spheres[k][2] for k in free])
+        at = sphere_rows[free] @ fit.coef  # P(s_k) of the fit without distance constraints
+        if np.any(np.linalg.norm(at - centres, axis=1) > radii + CONSTRAINT_TOL):
+            conditional = problem.conditional(lam, point_rows, sphere_rows[free])
+            target, on_sphere = _nearest_in_balls(conditional, at, centres, radii)
+            active = [free[i] for i in np.flatnonzero(on_sphere)]
+            rows = np.vstack([point_rows, sphere_rows[active]])
+            targets = np.vstack([point_targets, target[on_sphere]])
+            fit = problem.solve(lam, rows, targets)
 
     _check_constraints(fit.coef, point_rows, point_targets, sphere_rows, spheres, pinned)
     return SmoothingSpline(
@@ -281,7 +304,7 @@ def fit_smoothing_spline(
         gcv=float(fit.gcv),
         domain=(a, b),
         effective_dof=float(fit.trace),
-        active_distance_constraints=tuple(sorted(active)),
+        active_distance_constraints=tuple(active),
     )
 
 
@@ -398,16 +421,38 @@ class _PenalisedLSQ:
 
     def solve(self, lam: float, rows: np.ndarray, targets: np.ndarray) -> _Fit:
         """The fit at λ with B(s_k) c = targets_k, its tr H and GCV score."""
-        n_coef = self.gram.shape[0]
-        m = rows.shape[0]
+        n_coef, m, d = self.gram.shape[0], rows.shape[0], self.values.shape[1]
+        # The gram columns give tr H = tr(M Bᵀ W B), M the top-left block of the KKT inverse.
+        top = np.hstack([self.rhs, self.gram])
+        x = self._kkt(lam, rows, top, np.hstack([targets, np.zeros((m, n_coef))]))
+        coef = self.G @ x[:, :d]
+        trace = float(np.trace(x[:, d:]))
+        resid = self.values - self.design @ coef
+        rss = float(np.sum(self.weights[:, None] * resid**2))
+        dof_left = self.n - trace
+        gcv = self.n * rss / dof_left**2 if dof_left > 1e-8 * self.n else math.inf
+        return _Fit(coef, trace, gcv)
+
+    def conditional(self, lam: float, rows: np.ndarray, extra_rows: np.ndarray) -> np.ndarray:
+        """Σ = E (M − M Cᵀ (C M Cᵀ)⁻¹ C M) Eᵀ, M = (Bᵀ W B + λ Ω)⁻¹, C = ``rows``, E = ``extra_rows``.
+
+        The fit at λ with B(s_k) c = targets_k (``rows``) and, in addition, values X at the
+        sites of ``extra_rows`` differs from the fit without them by a linear map of X − X₀ (X₀
+        its values there) and costs tr((X − X₀)ᵀ Σ⁻¹ (X − X₀)) more in the penalised least
+        squares of eq. 1 (so Σ⁻¹ is in weight units, (m, m) for m extra rows).
+        """
+        E = extra_rows @ self.G
+        x = self._kkt(lam, rows, E.T, np.zeros((rows.shape[0], E.shape[0])))
+        sigma = E @ x
+        return (sigma + sigma.T) / 2.0
+
+    def _kkt(self, lam: float, rows: np.ndarray, top: np.ndarray, bottom: np.ndarray) -> np.ndarray:
+        """x of [A Cᵀ; C 0] [x; ν] = [top; bottom], A = Bᵀ W B + λ Ω and C = ``rows``, in the basis."""
+        n_coef, m = self.gram.shape[0], rows.shape[0]
         A = self.gram + lam * self.penalty
         C = rows @ self.G
         K = np.block([[A, C.T], [C, np.zeros((m, m))]]) if m else A
-        d = self.values.shape[1]
-        rhs = np.zeros((n_coef + m, d + n_coef))
-        rhs[:n_coef, :d] = self.rhs
-        rhs[n_coef:, :d] = targets
-        rhs[:n_coef, d:] = self.gram  # for tr H = tr(M Bᵀ W B), M the top-left of K⁻¹
+        rhs = np.vstack([top, bottom])
         # Symmetric equilibration: unit diagonal for the coefficients (λ Ω and Bᵀ W B can differ
         # by many orders of magnitude), unit largest entry for each constraint row.
         scale = np.empty(n_coef + m)
@@ -426,13 +471,7 @@ class _PenalisedLSQ:
         x = z[:n_coef] * scale[:n_coef, None]
         if not np.all(np.isfinite(x)):
             raise SplineError(f"the penalised least squares at λ = {lam:.3g} has no finite solution")
-        coef = self.G @ x[:, :d]
-        trace = float(np.trace(x[:, d:]))
-        resid = self.values - self.design @ coef
-        rss = float(np.sum(self.weights[:, None] * resid**2))
-        dof_left = self.n - trace
-        gcv = self.n * rss / dof_left**2 if dof_left > 1e-8 * self.n else math.inf
-        return _Fit(coef, trace, gcv)
+        return x
 
     def choose_lam(self, rows: np.ndarray, targets: np.ndarray) -> float:
         """The λ minimising GCV: a grid on log10(λ/λ_ref), then bounded refinement."""
@@ -455,6 +494,149 @@ class _PenalisedLSQ:
             if res.success and res.fun <= scores[i]:
                 best = float(res.x)
         return self.lam_ref * 10.0**best
+
+
+# --- distance constraints ---------------------------------------------------------------
+
+
+def _nearest_in_balls(
+    sigma: np.ndarray, free: np.ndarray, centres: np.ndarray, radii: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """argmin over X of tr((X − X₀)ᵀ Σ⁻¹ (X − X₀)) subject to ‖X_k − centre_k‖ ≤ radius_k.
+
+    This is the whole distance-constrained fit (the penalised least squares of eq. 1 restricted
+    to the m constrained values X, :meth:`_PenalisedLSQ.conditional`): a convex quadratic over a
+    product of balls, a second-order cone program in m·d unknowns. In u_k = (X_k − centre_k) /
+    radius_k and Σ̂ = R⁻¹ Σ R⁻¹ = L Lᵀ (Cholesky), u = u₀ + L y, it reads min ‖y‖² subject to
+    ‖u_k‖ ≤ 1, with no inverse of Σ (which is nearly singular for close sites). Clarabel (an
+    interior-point conic solver; Goulart & Chen, arXiv:2405.12762, 2024) finds the active set
+    and multipliers; Newton's method on the KKT conditions, (I + Σ̂ diag μ) u = u₀ with ‖u_k‖ = 1
+    where μ_k > 0, then solves them to round-off, and the result is accepted when they hold:
+    every μ_k ≥ 0, the others inside their ball (else Clarabel's answer, to its 1e-10).
+
+    Args:
+        sigma: (m, m) Σ, symmetric positive definite, in 1 / weight units.
+        free: (m, d) X₀, the values without the distance constraints.
+        centres: (m, d) ball centres, in the units of the values.
+        radii: (m,) radii > 0, same units.
+
+    Returns:
+        X (m, d), and which of the m lie on their sphere (on those X_k is exactly on it).
+
+    Raises:
+        SplineError: If Σ is not positive definite or Clarabel fails.
+    """
+    import clarabel
+
+    m, d = free.shape
+    u0 = (free - centres) / radii[:, None]
+    sigma_hat = sigma / np.outer(radii, radii)
+    sigma_hat /= np.trace(sigma_hat) / m  # O(1) numbers; rescales μ and y only
+    try:
+        L = np.linalg.cholesky(sigma_hat)
+    except np.linalg.LinAlgError:
+        raise SplineError(
+            "distance constraints: the path's values at their sites are not independent "
+            "(sites too close together, or to a point constraint)"
+        ) from None
+    # Solved for y / s, s the farthest ball's ‖u₀‖, so that b is O(1) even when the balls lie
+    # many radii off the path. Cone k is (1, u_k) / s = b − A y / s: row k (d + 1) is the
+    # constant 1 / s, the next d rows u_k / s.
+    scale = max(1.0, float(np.linalg.norm(u0, axis=1).max()))
+    A = np.zeros((m, d + 1, m * d))
+    A[:, 1:, :] = -np.kron(L, np.eye(d)).reshape(m, d, m * d)
+    b = np.concatenate([np.ones((m, 1)), u0], axis=1).ravel() / scale
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = _BALL_CLARABEL_TOL
+    solver = clarabel.DefaultSolver(
+        scipy.sparse.identity(m * d, format="csc") * 2.0,
+        np.zeros(m * d),
+        scipy.sparse.csc_matrix(A.reshape(m * (d + 1), m * d)),
+        b,
+        [clarabel.SecondOrderConeT(d + 1)] * m,
+        settings,
+    )
+    solution = solver.solve()
+    # Solved, or AlmostSolved (reduced tolerances): either way the KKT check below decides.
+    if solution.status not in (clarabel.SolverStatus.Solved, clarabel.SolverStatus.AlmostSolved):
+        # The problem is always feasible (u = 0), so this is round-off: Σ nearly singular.
+        raise SplineError(
+            f"distance constraints: the conic solver (Clarabel) stopped with {solution.status}; "
+            "the constrained sites are too close together for how far apart their balls are"
+        )
+    u = u0 + scale * (L @ np.asarray(solution.x, dtype=float).reshape(m, d))
+    # The cone's dual is (2 μ_k, −2 μ_k u_k) / s for the Lagrangian ‖y‖² + Σ μ_k (‖u_k‖² − 1).
+    mu = np.maximum(np.asarray(solution.z, dtype=float).reshape(m, d + 1)[:, 0] * scale / 2.0, 0.0)
+    active = np.linalg.norm(u, axis=1) > 1.0 - _BALL_ACTIVE_TOL
+    for _ in range(2 * m + 2):
+        u, mu, converged = _polish_in_balls(sigma_hat, u0, mu, active)
+        if not converged:
+            break
+        norms = np.linalg.norm(u, axis=1)
+        negative = np.flatnonzero(active & (mu < -_BALL_KKT_TOL * max(1.0, float(np.abs(mu).max()))))
+        outside = np.flatnonzero(~active & (norms > 1.0 + _BALL_KKT_TOL))
+        if negative.size:
+            active[negative[np.argmin(mu[negative])]] = False
+            mu[~active] = 0.0
+        elif outside.size:
+            active[outside[np.argmax(norms[outside])]] = True
+        else:
+            u[active] /= norms[active, None]
+            return centres + radii[:, None] * u, active
+    # Newton could not refine it (multipliers so large that round-off swamps the KKT check:
+    # balls far off the path at nearly coincident sites). Clarabel's own answer, to its
+    # tolerance, brought into the balls, is the best available.
+    u = u0 + scale * (L @ np.asarray(solution.x, dtype=float).reshape(m, d))
+    norms = np.linalg.norm(u, axis=1)
+    on_sphere = norms > 1.0 - _BALL_ACTIVE_TOL
+    u[on_sphere] /= norms[on_sphere, None]
+    return centres + radii[:, None] * u, on_sphere
+
+
+def _polish_in_balls(
+    sigma: np.ndarray, u0: np.ndarray, mu: np.ndarray, active: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Newton on φ_k(μ) = 1 − 1/‖u_k(μ)‖ = 0 for the active k, u(μ) = (I + Σ diag μ)⁻¹ u₀.
+
+    φ is nearly linear in μ (exactly, for one ball: Moré & Sorensen, "Computing a trust region
+    step", SIAM J. Sci. Stat. Comput. 4(3), 1983). With N = (I + Σ diag μ)⁻¹ Σ, symmetric,
+    ∂u_k/∂μ_j = −N_kj u_j and ∂φ_k/∂μ_j = −N_kj (u_k · u_j) / ‖u_k‖³. For μ ≥ 0 the
+    eigenvalues of I + Σ diag μ are ≥ 1 (it is similar to I + √D Σ √D), so the solves are
+    well conditioned however close to singular Σ is. μ may go negative on the way; the caller
+    then drops that ball. Returns u (m, d), μ (m,), 0 where inactive, and whether every
+    active ‖u_k‖ = 1 to _BALL_KKT_TOL (or to _BALL_FLOOR_TOL, where round-off stops Newton).
+    """
+    mu = np.where(active, mu, 0.0)
+    idx = np.flatnonzero(active)
+
+    def at(mu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        system = np.eye(len(mu)) + sigma * mu[None, :]
+        u = np.linalg.solve(system, u0)
+        return system, u, 1.0 - 1.0 / np.linalg.norm(u[idx], axis=1)
+
+    system, u, phi = at(mu)
+    for _ in range(_BALL_NEWTON_STEPS):
+        size = float(np.abs(phi).max()) if idx.size else 0.0
+        # u is accurate to ~ε · cond(I + Σ diag μ) ≤ ε (1 + ‖Σ‖ max μ): the reachable ‖u_k‖ − 1.
+        floor = 100.0 * np.finfo(float).eps * (1.0 + np.abs(sigma).sum(axis=1).max() * np.abs(mu).max())
+        if size <= max(_BALL_KKT_TOL, floor):
+            return u, mu, floor <= _BALL_FLOOR_TOL
+        norms = np.linalg.norm(u[idx], axis=1)
+        N = np.linalg.solve(system, sigma)
+        J = -N[np.ix_(idx, idx)] * (u[idx] @ u[idx].T) / norms[:, None] ** 3
+        step = np.linalg.lstsq(J, phi, rcond=None)[0]
+        for _ in range(30):  # damped: halve the step until max |φ| decreases
+            trial = mu.copy()
+            trial[idx] -= step
+            system_t, u_t, phi_t = at(trial)
+            if np.abs(phi_t).max() < size:
+                break
+            step /= 2.0
+        else:  # no decrease along Newton's direction: round-off, if it is small enough
+            return u, mu, size <= max(_BALL_KKT_TOL, 10.0 * floor) and floor <= _BALL_FLOOR_TOL
+        mu, system, u, phi = trial, system_t, u_t, phi_t
+    return u, mu, False
 
 
 class _Basis(NamedTuple):
@@ -495,7 +677,7 @@ def _conditioned_basis(knots: np.ndarray) -> _Basis:
     are expressed on the full knots by Boehm's knot insertion (nonnegative weights).
     """
     a, b = float(knots[0]), float(knots[-1])
-    interior = list(knots[DEGREE + 1 : -DEGREE - 1])
+    interior = [float(u) for u in knots[DEGREE + 1 : -DEGREE - 1]]
     min_span = KNOT_SPACING_RATIO * (b - a) / (len(interior) + 1)
     kept: list[float] = []
     levels: list[np.ndarray] = []
@@ -503,8 +685,9 @@ def _conditioned_basis(knots: np.ndarray) -> _Basis:
     columns: list[np.ndarray] = []
     while True:
         for u in interior:
-            if u not in kept and _min_two_span(sorted([*kept, u]), a, b) >= min_span:
-                kept = sorted([*kept, u])
+            i = bisect.bisect_left(kept, u)
+            if (i == len(kept) or kept[i] != u) and _fits(kept, i, u, a, b, min_span):
+                kept.insert(i, u)
         finer = np.concatenate([np.full(DEGREE + 1, a), kept, np.full(DEGREE + 1, b)])
         to_full = _insertion_matrix(finer, knots)
         if not levels:
@@ -525,11 +708,18 @@ def _conditioned_basis(knots: np.ndarray) -> _Basis:
     return _Basis(np.hstack(columns), tuple(levels), tuple(members))
 
 
-def _min_two_span(interior: list[float], a: float, b: float) -> float:
-    """The shortest nonzero t_{j+2} − t_j of the clamped knot vector with these interior knots."""
-    t = np.concatenate([np.full(DEGREE + 1, a), interior, np.full(DEGREE + 1, b)])
-    spans = t[2:] - t[:-2]
-    return float(spans[spans > 0].min())
+def _fits(kept: list[float], i: int, u: float, a: float, b: float, min_span: float) -> bool:
+    """Whether knot u, inserted at kept[i], leaves every nonzero 2-span t_{j+2} − t_j ≥ min_span.
+
+    Only the three 2-spans that u starts, ends or lies inside change; the clamped ends count
+    as a knot of multiplicity 4, so next to them the single interval is a 2-span.
+    """
+    before = kept[max(i - 2, 0) : i]
+    after = kept[i : i + 2]
+    left = [a] * (2 - len(before)) + before  # the two knots before u
+    right = after + [b] * (2 - len(after))  # the two knots after u
+    spans = (u - left[0], right[0] - left[1], right[1] - u)
+    return all(span >= min_span for span in spans if span > 0)
 
 
 def _insertion_matrix(coarse: np.ndarray, fine: np.ndarray) -> np.ndarray:
@@ -770,5 +960,6 @@ def _check_constraints(coef, point_rows, point_targets, sphere_rows, spheres, pi
             excess = np.linalg.norm(at[k] - centre) - radius
             if excess > CONSTRAINT_TOL and k not in pinned:
                 raise SplineError(
-                    f"distance constraint {k} exceeded by {excess:.3g} after the active-set iteration"
+                    f"distance constraint {k} exceeded by {excess:.3g} after the cone program: round-off; "
+                    "the constrained sites are too close together for how far apart their balls are"
                 )
