@@ -2,6 +2,9 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
+# One BLAS thread: prvd's matrices are small, and on 2 shared cores OpenBLAS's spinning worker
+# threads made the spline tests 10x slower (tests/test_spline.py: 34 s against 4 s, one run each).
+export OPENBLAS_NUM_THREADS ?= 1
 
 .PHONY: venv demo test lint clean
 
