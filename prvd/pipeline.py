@@ -17,7 +17,7 @@ from . import __version__
 from .demo import DemoReader, demo_dirs
 from .errors import OutputExistsError, UnknownNameError
 from .learn.effector import EffectorTrajectory
-from .learn.pipeline import effector_from_demo, learn
+from .learn.pipeline import effector_from_demo, learn, orientation_error
 from .learn.plots import plot_bundles, plot_speed_profile
 from .program.from_path import program_from_path
 from .program.writer import save_program
@@ -134,6 +134,7 @@ def learn_to_folder(
             "lambda_position": learned.splines["position"].lam,
             "effective_dof_position": learned.splines["position"].effective_dof,
             "bundle_volume_cm3": 1e6 * learned.bundle.volume,
+            "orientation_against_truth": _orientation_against_truth(learned, dirs),
             "program": report.to_json(),
             "wall_time_s": time.perf_counter() - start,
             "generator": f"prvd {__version__}",
@@ -157,6 +158,17 @@ def learn_to_folder(
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return learned_summary(out, report, dirs, tracks, learned, tolerance, summary["wall_time_s"]), learned
+
+
+def _orientation_against_truth(learned, dirs: Sequence[Path]) -> dict | None:
+    """``learn.json``'s orientation error against the truth hand pose (None without truth)."""
+    hand = []
+    for d in dirs:
+        demo = DemoReader(d)
+        truth = demo.truth() if demo.has_truth else None
+        hand.append((truth["time"], truth["wrist"][:, 3:]) if truth is not None else None)
+    error = orientation_error(learned, hand)
+    return None if error is None else error.to_json()
 
 
 def learned_summary(out, report, dirs, tracks, learned, tolerance, wall) -> str:

@@ -14,6 +14,10 @@
    GCV). Orientation is smoothed as quaternion components, sign-aligned to one hemisphere,
    and renormalised.
 5. The smoothed path is segmented from its velocity profile and turned into a program.
+
+Where the demonstrations have truth, :func:`orientation_error` measures how well the learned
+orientation follows the demonstrated hand (the truth palm pose), at corresponding moments
+and with the glove's constant offset removed.
 """
 
 from __future__ import annotations
@@ -22,8 +26,10 @@ import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
 
 from ..demo import DemoReader
 from ..errors import PrvdError
@@ -31,7 +37,7 @@ from ..markers import Grip
 from ..tracks import Tracks
 from .align import Alignment, align_demonstrations
 from .bundle import TrajectoryBundle
-from .effector import EffectorTrajectory, effector_from_tracks, effector_from_truth
+from .effector import EffectorTrajectory, chordal_mean, effector_from_tracks, effector_from_truth
 from .segment import Segmentation, segment_path
 from .spline import SmoothingSpline, fit_smoothing_spline
 
@@ -196,3 +202,91 @@ def learn(
         feature_bundles[name] = TrajectoryBundle.from_demos(paths, feature_alignment)
     return Learned(list(effectors), dict(features or {}), alignment, bundle, feature_bundles, splines, path,
                    segmentation, duration, list(zip(on_ref, [e.position for e in effectors])))
+
+
+class OrientationError(NamedTuple):
+    """The learned path's orientation against the demonstrated hand's.
+
+    Attributes:
+        rms_deg: RMS angle [deg] between the learned orientation and the demonstrated hand's,
+            glove offset removed, over the reference's aligned moments.
+        max_deg: The largest such angle [deg].
+        offset_deg: Angle [deg] of the constant rotation between the learned frame and the
+            hand's (the glove's offset, removed above).
+        demo_spread_deg: RMS angle [deg] of the demonstrations' hand orientations about their
+            mean at each moment: how much the demonstrator varied, which no learned path can
+            follow in every demonstration.
+        demos: Demonstrations with truth that were compared.
+        samples: Aligned moments compared.
+    """
+
+    rms_deg: float
+    max_deg: float
+    offset_deg: float
+    demo_spread_deg: float
+    demos: int
+    samples: int
+
+    def to_json(self) -> dict:
+        return {"rms_error_deg": self.rms_deg, "max_error_deg": self.max_deg,
+                "glove_offset_deg": self.offset_deg, "demo_spread_rms_deg": self.demo_spread_deg,
+                "demos": self.demos, "samples": self.samples}
+
+
+def _rotations(quat_wxyz: np.ndarray) -> Rotation:
+    q = np.asarray(quat_wxyz, dtype=float)
+    return Rotation.from_quat(np.concatenate([q[:, 1:], q[:, :1]], axis=1))
+
+
+def orientation_error(
+    learned: Learned, hand: Sequence[tuple[np.ndarray, np.ndarray] | None]
+) -> OrientationError | None:
+    """How far the learned orientation is from the demonstrated hand's, at aligned moments.
+
+    At every reference sample k of the alignment, each demonstration j is at its own
+    normalised time ``s_demo[j, k]``; its hand orientation there is slerped from its truth,
+    and the demonstrated orientation at k is the chordal mean (:func:`chordal_mean`) over the
+    demonstrations. The learned path is read at the reference's normalised time ``s_ref[k]``.
+    The glove's constant offset C, between the frame the markers give and the palm's, is the
+    chordal mean of ``R_hand(k)^T R_learned(k)``; the errors are the angles of
+    ``(R_hand(k) C)^T R_learned(k)``.
+
+    Args:
+        learned: The result of :func:`learn`.
+        hand: Per demonstration, in the order of ``learned.demos``: the truth hand pose's
+            times (F,) [s] (the demonstration's clock) and quaternions (F, 4) (w, x, y, z),
+            e.g. ``truth.npz``'s ``time`` and ``wrist[:, 3:]``; None where there is no truth.
+
+    Returns:
+        The errors, or None when no demonstration has truth.
+
+    Raises:
+        PrvdError: ``hand`` does not give one entry per demonstration.
+    """
+    if len(hand) != len(learned.demos):
+        raise PrvdError(f"orientation error: {len(hand)} hand trajectories for {len(learned.demos)} "
+                        "demonstrations; give one per demonstration (None where there is no truth)")
+    alignment = learned.alignment
+    per_demo = []
+    for j, (e, h) in enumerate(zip(learned.demos, hand)):
+        if h is None:
+            continue
+        t_hand, q_hand = (np.asarray(a, dtype=float) for a in h)
+        t = e.time[0] + alignment.s_demo[j] * (e.time[-1] - e.time[0])
+        per_demo.append(Slerp(t_hand, _rotations(q_hand))(np.clip(t, t_hand[0], t_hand[-1])).as_matrix())
+    if not per_demo:
+        return None
+    R_demos = np.stack(per_demo)  # (J', K, 3, 3)
+    R_hand = np.stack([chordal_mean(R_demos[:, k]) for k in range(R_demos.shape[1])])
+    path_s = learned.path.time / learned.reference_duration
+    R_learned = Slerp(path_s, _rotations(learned.path.quat))(np.clip(alignment.s_ref, 0.0, 1.0)).as_matrix()
+    relative = np.einsum("kji,kjl->kil", R_hand, R_learned)
+    offset = chordal_mean(relative)
+    residual = Rotation.from_matrix(np.einsum("ji,kjl->kil", offset, relative)).magnitude()
+    spread = Rotation.from_matrix(np.einsum("dkji,kjl->dkil", R_demos, R_hand).reshape(-1, 3, 3)).magnitude()
+    return OrientationError(
+        rms_deg=float(np.degrees(np.sqrt(np.mean(residual**2)))),
+        max_deg=float(np.degrees(residual.max())),
+        offset_deg=float(np.degrees(Rotation.from_matrix(offset).magnitude())),
+        demo_spread_deg=float(np.degrees(np.sqrt(np.mean(spread**2)))),
+        demos=len(per_demo), samples=len(residual))
