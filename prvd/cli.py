@@ -39,6 +39,9 @@ def _generate_arguments(gen: argparse.ArgumentParser) -> None:
     gen.add_argument("--vergence", type=float, default=None,
                      help="angle between the optical axes in degrees (default: converge on the "
                      "workspace centre; 0 for parallel cameras)")
+    gen.add_argument("--layout-seed", type=int, default=None, metavar="N",
+                     help="draw the task's layout (object and target positions, block size and colour) "
+                     "from seed N >= 0, shared by every demo of the set (default: the nominal layout)")
 
 
 def _generate(args: argparse.Namespace, console: Console) -> int:
@@ -49,7 +52,8 @@ def _generate(args: argparse.Namespace, console: Console) -> int:
                         vergence_deg=args.vergence)
     start = time.perf_counter()
     paths = generate_demos(args.task, demos=args.demos, seed=args.seed, out=args.out, rig=rig, fps=args.fps,
-                           video=args.video, overwrite=args.overwrite, progress=not console.quiet)
+                           video=args.video, overwrite=args.overwrite, progress=not console.quiet,
+                           layout_seed=args.layout_seed)
     wall = time.perf_counter() - start
     frames = 0
     for p in paths:
@@ -190,8 +194,11 @@ def _learn(args: argparse.Namespace, console: Console) -> int:
 def _execute_arguments(exe: argparse.ArgumentParser) -> None:
     exe.add_argument("program", help="the .prvd program")
     exe.add_argument("--robot", default="ur5e", help="ur5e or puma560 (default: ur5e)")
-    exe.add_argument("--task", default="pick_place",
-                     help="task whose workcell to run in (default: pick_place)")
+    exe.add_argument("--task", default=None,
+                     help="task whose workcell to run in (default: the --demo's task, else pick_place)")
+    exe.add_argument("--demo", metavar="DEMO_DIR",
+                     help="run in the layout this demo was recorded in (its meta.json's layout: object "
+                     "and target positions, block size and colour; default: the task's nominal layout)")
     exe.add_argument("--path", help="a learned path.npz to score the execution against")
     exe.add_argument("--out", help="report file (default: report.json next to the program)")
     exe.add_argument("--seed", type=int, default=0, help="seed of the servo noise")
@@ -208,10 +215,21 @@ def _execute(args: argparse.Namespace, console: Console) -> int:
     from .program import load_program
     from .robot.execute import execute_program
 
+    task, layout = args.task or "pick_place", None
+    if args.demo:
+        from .demo import DemoReader
+        from .world.tasks import recorded_layout
+
+        demo = DemoReader(args.demo)
+        shown, layout = recorded_layout(demo.meta, str(demo.path / "meta.json"))
+        if args.task and args.task != shown:
+            raise PrvdError(f"--task {args.task}: the demo {demo.path} shows the task {shown}; give --task "
+                            f"{shown} or leave --task out")
+        task = shown
     program = load_program(args.program)
     path = LearnedPath.load(args.path) if args.path else None
     with write_atomic(args.video) if args.video else _nothing() as video:
-        report = execute_program(program, args.robot, args.task, learned_path=path, seed=args.seed,
+        report = execute_program(program, args.robot, task, layout=layout, learned_path=path, seed=args.seed,
                                  where=str(args.program), video=video)
     out = _execute_out(args)
     with write_atomic(out) as tmp:
@@ -268,14 +286,18 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     from .sim.generate import generate_demos
     from .sim.stereo import StereoRigSpec
     from .world import robot_base
+    from .world.tasks import recorded_layout
 
     out = Path(args.out)
     base = robot_base(args.robot, args.placement)
     stages = {}
     t0 = time.perf_counter()
-    generate_demos(args.task, demos=args.demos, seed=args.seed, out=out / "demos", overwrite=args.overwrite,
-                   rig=StereoRigSpec(width=args.width, height=args.height), progress=not console.quiet)
+    paths = generate_demos(args.task, demos=args.demos, seed=args.seed, out=out / "demos",
+                           overwrite=args.overwrite, rig=StereoRigSpec(width=args.width, height=args.height),
+                           progress=not console.quiet, layout_seed=getattr(args, "layout_seed", None))
     stages["generate"] = time.perf_counter() - t0
+    # The robot executes in the layout the demonstrations were shown in (they all share it).
+    _, layout = recorded_layout(json.loads((paths[0] / "meta.json").read_text()), str(paths[0] / "meta.json"))
     t0 = time.perf_counter()
     summary, learned = learn_to_folder(out / "demos", out / "learn", tracks="vision",
                                        overwrite=args.overwrite, progress=not console.quiet)
@@ -284,7 +306,7 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     t0 = time.perf_counter()
     program = load_program(program_path)
     with write_atomic(out / "execution.mp4") as video:
-        report = execute_program(program, args.robot, args.task, base=base,
+        report = execute_program(program, args.robot, args.task, base=base, layout=layout,
                                  learned_path=LearnedPath.load(out / "learn" / "path.npz"),
                                  seed=args.seed, where=str(program_path), video=video)
     stages["execute"] = time.perf_counter() - t0
@@ -297,8 +319,8 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     save_program(aware_program, aware_program_path)
     with write_atomic(out / "learn" / "path_singularity_aware.npz") as tmp:
         aware_path.save(tmp)
-    aware = execute_program(aware_program, args.robot, args.task, base=base, learned_path=aware_path,
-                            seed=args.seed, where=str(aware_program_path))
+    aware = execute_program(aware_program, args.robot, args.task, base=base, layout=layout,
+                            learned_path=aware_path, seed=args.seed, where=str(aware_program_path))
     stages["singularity-aware path + execute"] = time.perf_counter() - t0
     doc["learned_path_min_singular_value"] = before.min_sigma
     doc["singularity_aware"] = dict(aware.to_json(), path_min_singular_value=after.min_sigma)

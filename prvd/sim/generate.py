@@ -130,8 +130,11 @@ def _label_window(
 def _write_demo(
     tmp: Path, task_name: str, seed: int, rig: StereoRigSpec, fps: float, video: str,
     on_frame: Callable[[int, int], None] | None,
+    layout_seed: int | None = None,
 ) -> dict:
-    layout = get_task(task_name).layout(None)
+    # The set's layout: the task's nominal one, or one drawn from the layout seed alone, so
+    # every demo of a set shares it.
+    layout = get_task(task_name).layout(None if layout_seed is None else np.random.default_rng(layout_seed))
     model = compile_model(compose_demo_scene(layout, rig))
     data = mujoco.MjData(model)
     hand = GlovedHand(model, data)
@@ -247,6 +250,8 @@ def _write_demo(
         "duration_s": script.duration,
         "phase_names": list(PHASES),
         "placement_error_m": placement_error,
+        "layout": layout.to_json(),
+        "layout_seed": layout_seed,
         "rig_spec": asdict(rig),
         "generator": f"prvd {__version__}",
     }
@@ -264,6 +269,7 @@ def generate_demo(
     video: str = "png",
     overwrite: bool = False,
     on_frame: Callable[[int, int], None] | None = None,
+    layout_seed: int | None = None,
 ) -> Path:
     """Simulates and renders one demonstration into the demo dir ``out``.
 
@@ -276,6 +282,8 @@ def generate_demo(
         video: "png" for PNG frames, "mp4" for one video per camera.
         overwrite: Replace ``out`` if it exists.
         on_frame: Called as ``on_frame(k, n_frames)`` after each frame.
+        layout_seed: Seed (>= 0) of the task's layout (``prvd.world.Task.layout``); the
+            nominal layout when None.
 
     Returns:
         The path of the demo dir.
@@ -289,6 +297,7 @@ def generate_demo(
         raise PrvdError(f"unknown view format {video!r}; valid: {', '.join(VIDEO_FORMATS)}")
     if fps <= 0:
         raise PrvdError(f"fps must be positive, got {fps}")
+    _check_layout_seed(layout_seed)
     rig = rig or StereoRigSpec()
     out = Path(out)
     if out.exists() and not overwrite:
@@ -299,7 +308,7 @@ def generate_demo(
         shutil.rmtree(tmp)
     tmp.mkdir()
     try:
-        _write_demo(tmp, task, seed, rig, fps, video, on_frame)
+        _write_demo(tmp, task, seed, rig, fps, video, on_frame, layout_seed=layout_seed)
         if out.exists():
             shutil.rmtree(out)
         tmp.rename(out)
@@ -307,6 +316,14 @@ def generate_demo(
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return out
+
+
+def _check_layout_seed(layout_seed: int | None) -> None:
+    if layout_seed is None:
+        return
+    if isinstance(layout_seed, bool) or not isinstance(layout_seed, (int, np.integer)) or layout_seed < 0:
+        raise PrvdError(f"layout_seed must be an integer >= 0 or None (the nominal layout), "
+                        f"got {layout_seed!r}")
 
 
 def _check_output(out: Path, overwrite: bool) -> list[Path]:
@@ -343,6 +360,7 @@ def generate_demos(
     video: str = "png",
     overwrite: bool = False,
     progress: bool = True,
+    layout_seed: int | None = None,
 ) -> list[Path]:
     """Generates a demo set: ``demos`` demonstrations of ``task`` in ``out/demo_000`` ...
 
@@ -358,6 +376,8 @@ def generate_demos(
         video: "png" or "mp4".
         overwrite: Replace the demo dirs of a non-empty ``out``.
         progress: Show a progress bar.
+        layout_seed: Seed (>= 0) of the set's layout, shared by all its demos; the task's
+            nominal layout when None.
 
     Returns:
         Paths of the demo dirs written.
@@ -367,6 +387,7 @@ def generate_demos(
         raise PrvdError(f"unknown view format {video!r}; valid: {', '.join(VIDEO_FORMATS)}")
     if demos < 1:
         raise PrvdError(f"demos must be at least 1, got {demos}")
+    _check_layout_seed(layout_seed)
     out = Path(out)
     old = _check_output(out, overwrite)
     out.mkdir(parents=True, exist_ok=True)
@@ -387,7 +408,7 @@ def generate_demos(
                     bar.update(1)
             paths.append(generate_demo(
                 task, demo_seed(seed, i), out / demo_name(i), rig=rig, fps=fps, video=video,
-                overwrite=True, on_frame=on_frame,
+                overwrite=True, on_frame=on_frame, layout_seed=layout_seed,
             ))
     finally:
         if bar is not None:

@@ -39,12 +39,47 @@ class ObjectPlacement:
         model: Model file under ``scenes/objects/`` without ``.xml``.
         pos: Position of the object's frame in the world in [m].
         yaw: Rotation about the world z axis in [rad].
+        size: Full size (3,) in [m] of the object's box, replacing the model's; None keeps the
+            model's. Only for models made of one box geom (``block``, ``base_block``); the mass
+            scales with the volume, so the density stays the model's.
+        rgba: Colour (r, g, b, a) in [0, 1] of every material and geom of the object, replacing
+            the model's; None keeps the model's.
     """
 
     name: str
     model: str
     pos: tuple[float, float, float]
     yaw: float = 0.0
+    size: tuple[float, float, float] | None = None
+    rgba: tuple[float, float, float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if self.size is not None and (len(self.size) != 3 or not all(np.isfinite(self.size))
+                                      or min(self.size) <= 0):
+            raise SceneError(f"object {self.name!r}: size must be 3 positive lengths in [m], got {self.size}")
+        if self.rgba is not None and (len(self.rgba) != 4 or not all(0.0 <= c <= 1.0 for c in self.rgba)):
+            raise SceneError(f"object {self.name!r}: rgba must be 4 numbers in [0, 1], got {self.rgba}")
+
+
+def _override_object(child: mjcf.RootElement, obj: ObjectPlacement) -> None:
+    """Applies ``obj``'s size and colour overrides to its freshly parsed model."""
+    geoms = child.find_all("geom")
+    if obj.size is not None:
+        if len(geoms) != 1 or (geoms[0].type or "sphere") != "box":
+            raise SceneError(f"object {obj.name!r}: a size override needs a model made of one box geom; "
+                             f"{obj.model!r} has {len(geoms)} geoms")
+        geom = geoms[0]
+        old = np.asarray(geom.size, float)
+        new = np.asarray(obj.size, float) / 2.0
+        geom.size = new.tolist()
+        if geom.mass is not None:
+            geom.mass = float(geom.mass) * float(np.prod(new / old))
+    if obj.rgba is not None:
+        for material in child.asset.find_all("material"):
+            material.rgba = list(obj.rgba)
+        for geom in geoms:
+            if geom.material is None:
+                geom.rgba = list(obj.rgba)
 
 
 def compose_world(
@@ -74,6 +109,7 @@ def compose_world(
             raise SceneError(f"no object model {obj.model!r}; available: {', '.join(available)}")
         child = mjcf.from_path(str(path))
         child.model = obj.name
+        _override_object(child, obj)
         frame = root.worldbody.attach(child)
         frame.pos = list(obj.pos)
         frame.quat = yaw_quaternion(obj.yaw).tolist()
