@@ -276,3 +276,52 @@ def test_bad_input_raises_prvd_errors():
         MahalanobisKMeans(2).fit(np.random.default_rng(0).uniform(0, 255, (50, 3)), np.zeros((3, 3)))
     with pytest.raises(PrvdError, match="NaN"):
         EuclideanKMeans(2).fit(np.full((10, 3), np.nan))
+
+
+# -- the fast paths: distinct colours and the polynomial form ------------------------------------
+
+
+def _three_clusters(seed: int):
+    """Integer colours: a flat one (σ at the ridge's floor, √(1/12) level), a left-skewed and a
+    right-skewed one, and their initial centres."""
+    rng = np.random.default_rng(seed)
+    n = 3000
+    flat = np.tile([[250.0, 12.0, 10.0]], (400, 1))
+    a = np.column_stack([120 - 3 * (rng.gamma(3.0, 1.0, n) - 3), rng.normal(90, 4, n), rng.normal(90, 4, n)])
+    b = np.column_stack([140 + 10 * (rng.gamma(2.0, 1.0, n) - 2), rng.normal(60, 3, n),
+                         rng.normal(200, 6, n)])
+    X = np.clip(np.round(np.vstack([flat, a, b])), 0, 255)
+    return X, np.array([[250.0, 12.0, 10.0], [120.0, 90.0, 90.0], [140.0, 60.0, 200.0]])
+
+
+def test_polynomial_form_equals_eq2_evaluated_per_pixel():
+    X, init = _three_clusters(0)
+    hos = HOSClustering(3).fit(X, init_centers=init)
+    assert np.any(hos.hermite_coefficients_ != 0)
+    queries = np.vstack([X, np.random.default_rng(1).uniform(0, 255, (4000, 3))])
+    fast = hos.dissimilarity(queries)
+    direct = HOSClustering._direct_dissimilarity(hos, queries)
+    # Cancellation among the expanded monomial terms (class docs): each of the P = 35 terms is at
+    # most |coefficient| <= (127.5/σ_min)^4 in magnitude (|x̃| <= 1), each rounded to ~1e-16.
+    sigma_min = float(np.sqrt(np.linalg.eigvalsh(hos.covariances_).min()))
+    bound = 35 * 1e-16 * (127.5 / sigma_min) ** 4
+    assert np.max(np.abs(fast - direct)) <= bound, (np.max(np.abs(fast - direct)), bound)
+    assert np.array_equal(np.argmin(fast, axis=1), np.argmin(direct, axis=1))
+    # And the whole fit: the same partition and moments with either evaluation.
+    slow = HOSClustering(3, fast=False).fit(X, init_centers=init)
+    assert np.array_equal(slow.labels_, hos.labels_)
+    np.testing.assert_allclose(slow.hermite_coefficients_, hos.hermite_coefficients_, atol=1e-9)
+
+
+@pytest.mark.parametrize("method", CLUSTERING_METHODS)
+def test_pixels_of_one_colour_weigh_as_many(method):
+    # Integer colours are merged into distinct colours with counts; shifted by half a level
+    # they are not (no colour is an integer), so both fits must agree up to the shift.
+    X, init = _three_clusters(2)
+    merged = make_clusterer(method, 3).fit(X, init_centers=init)
+    listed = make_clusterer(method, 3).fit(X + 0.5, init_centers=init + 0.5)
+    assert np.array_equal(merged.labels_, listed.labels_)
+    np.testing.assert_allclose(merged.centers_ + 0.5, listed.centers_, atol=1e-9)
+    if method != "euclidean":
+        np.testing.assert_allclose(merged.covariances_, listed.covariances_, atol=1e-9)
+    assert np.array_equal(merged.predict(X), listed.predict(X + 0.5))

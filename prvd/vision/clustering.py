@@ -9,11 +9,24 @@ The HOS (higher-order statistics) similarity is eq. (2) of the paper, a Gram-Cha
 series of each cluster's colour density; see :class:`HOSClustering` for the exact formula.
 
 Colours are RGB in [0, 255] (uint8 or float). Every method is deterministic for a given
-``seed``. Everything is vectorised over pixels: classifying a 640x480 image takes about
-0.03 s (Euclidean, Mahalanobis) or 0.1 s (HOS, c = 4, m = 4) on one core. A fit costs one
-such evaluation per iteration (HOS: up to max_iter x max_outer), so fitting on a random
-subsample of an image (a few 10⁴ pixels) and classifying the whole image with
-``predict_image`` is the intended use.
+``seed``. Two things keep the cost down without changing a result:
+
+- Pixels of one colour are one point: integer colours (8-bit images) are reduced to the
+  distinct colours present, each weighted by its pixel count, before fitting and before
+  classifying. A rendered frame holds a few hundred to a few ten thousand distinct colours
+  against 307 200 pixels.
+- The HOS dissimilarity of every cluster is one polynomial of total degree m in the colour
+  (the Gaussian exponent has degree 2, the Gram-Charlier correction degree m), so the fit
+  expands each cluster's polynomials once per moment update and evaluates all clusters with
+  one matrix product of the pixels' monomials (35 of them for m = 4) by the (35, 2c)
+  coefficient matrix, instead of whitening and building Hermite tables per cluster.
+
+Measured on one core (``examples/benchmark_tracking.py``, fit on 20 000 pixels of a 640x480
+frame, c = 11, then classify the frame): on a clean render HOS takes about as long as
+scikit-learn's KMeans on the same pixels (1.1-1.3x), against 20-30x for the per-pixel
+evaluation without merged colours. With sensor noise (σ = 3 levels) every pixel has its own
+colour and HOS needs 5-20x KMeans's time: its alternation of moments and partitions
+converges slowly there (100-200 iterations against KMeans's few), see :class:`HOSClustering`.
 """
 
 from __future__ import annotations
@@ -41,6 +54,10 @@ _GC_FLOOR = 1e-3
 # cluster is modelled as Gaussian): 4th-order sample moments of a few dozen pixels are noise.
 _MIN_COV_SAMPLES = 4
 _MIN_HOS_SAMPLES = 50
+
+# The HOS loops stop once no centroid moves more than this [level] in a step (see
+# HOSClustering): a twentieth of a quantisation level changes no pixel's cluster that matters.
+DEFAULT_TOL = 0.05
 
 # Pixels are classified in blocks of this many rows, so temporaries stay in cache.
 _CHUNK = 1 << 15
@@ -152,15 +169,45 @@ def _whiteners(covs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([W for W, _ in pairs]), np.array([ld for _, ld in pairs])
 
 
-def _kmeans_pp(X: np.ndarray, c: int, rng: np.random.Generator) -> np.ndarray:
-    """k-means++ seeding (Arthur & Vassilvitskii 2007): (c, 3) centres drawn from X."""
+def _distinct_colours(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The distinct colours of X, their pixel counts and each pixel's colour index.
+
+    Only integer colours in [0, 255] (8-bit images, as uint8 or float) are merged, by their
+    24-bit code; other data is returned as it is, every pixel its own point of weight 1.
+
+    Returns:
+        (U, 3) colours, (U,) counts (float) and (N,) index into the U colours.
+    """
+    n = len(X)
+    if n == 0 or X.min() < 0 or X.max() > 255 or not np.array_equal(X, np.floor(X)):
+        return X, np.ones(n), np.arange(n)
+    q = X.astype(np.int32)
+    code = (q[:, 0] << 16) | (q[:, 1] << 8) | q[:, 2]
+    # A plain sort and a binary search: several times faster than np.unique's stable argsort.
+    ordered = np.sort(code)
+    first = np.flatnonzero(np.concatenate([[True], ordered[1:] != ordered[:-1]]))
+    codes = ordered[first]
+    counts = np.diff(np.append(first, n)).astype(float)
+    colours = np.stack([codes >> 16, (codes >> 8) & 255, codes & 255], axis=1).astype(float)
+    return colours, counts, np.searchsorted(codes, code)
+
+
+def _kmeans_pp(X: np.ndarray, w: np.ndarray, c: int, rng: np.random.Generator) -> np.ndarray:
+    """k-means++ seeding (Arthur & Vassilvitskii 2007): (c, 3) centres drawn from X.
+
+    Each colour counts with its weight ``w`` (pixels of that colour), exactly as if its
+    pixels were listed one by one.
+    """
     centers = np.empty((c, 3))
-    centers[0] = X[rng.integers(len(X))]
+    cum_w = np.cumsum(w)
+    first = int(np.searchsorted(cum_w, rng.random() * cum_w[-1], side="right"))
+    centers[0] = X[min(first, len(X) - 1)]
     d2 = np.sum((X - centers[0]) ** 2, axis=1)
     for k in range(1, c):
-        total = d2.sum()
+        mass = d2 * w
+        total = mass.sum()
         if total > 0:
-            idx = int(np.searchsorted(np.cumsum(d2), rng.random() * total, side="right"))
+            idx = int(np.searchsorted(np.cumsum(mass), rng.random() * total, side="right"))
             idx = min(idx, len(X) - 1)
         else:  # every point coincides with a centre already.
             idx = int(rng.integers(len(X)))
@@ -179,23 +226,24 @@ def _sq_euclidean(X: np.ndarray, centers: np.ndarray) -> np.ndarray:
 
 
 def _centroids(
-    X: np.ndarray, labels: np.ndarray, c: int, misfit: np.ndarray
+    X: np.ndarray, w: np.ndarray, labels: np.ndarray, c: int, misfit: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Centroids of the partition; an empty cluster is re-seeded at the worst-fitting pixel.
+    """Centroids of the partition; an empty cluster is re-seeded at the worst-fitting colour.
 
     Args:
         X: (N, 3) colours.
+        w: (N,) pixel count of each colour.
         labels: (N,) labels in [0, c).
         c: Number of clusters.
-        misfit: (N,) dissimilarity of each pixel to its own cluster; the pixels with the
-            largest misfit re-seed the empty clusters, one pixel each.
+        misfit: (N,) dissimilarity of each colour to its own cluster; the colours with the
+            largest misfit re-seed the empty clusters, one colour each.
 
     Returns:
         (c, 3) centres and the (c,) pixel counts (0 for re-seeded clusters).
     """
-    counts = np.bincount(labels, minlength=c)
-    sums = np.stack([np.bincount(labels, weights=X[:, ch], minlength=c) for ch in range(3)], axis=1)
-    centers = sums / np.maximum(counts, 1)[:, None]
+    counts = np.bincount(labels, weights=w, minlength=c)
+    sums = np.stack([np.bincount(labels, weights=w * X[:, ch], minlength=c) for ch in range(3)], axis=1)
+    centers = sums / np.maximum(counts, 1e-300)[:, None]
     empty = np.flatnonzero(counts == 0)
     if len(empty):
         worst = np.argsort(-misfit, kind="stable")[: len(empty)]
@@ -203,7 +251,9 @@ def _centroids(
     return centers, counts
 
 
-def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int) -> tuple[np.ndarray, np.ndarray, int]:
+def _lloyd(
+    X: np.ndarray, w: np.ndarray, centers: np.ndarray, max_iter: int
+) -> tuple[np.ndarray, np.ndarray, int]:
     """Lloyd's k-means iterations from ``centers`` until the partition stops changing."""
     c = len(centers)
     d = _sq_euclidean(X, centers)
@@ -212,7 +262,7 @@ def _lloyd(X: np.ndarray, centers: np.ndarray, max_iter: int) -> tuple[np.ndarra
     while n_iter < max_iter:
         n_iter += 1
         misfit = d[np.arange(len(X)), labels]
-        centers, _ = _centroids(X, labels, c, misfit)
+        centers, _ = _centroids(X, w, labels, c, misfit)
         d = _sq_euclidean(X, centers)
         new = np.argmin(d, axis=1)
         if np.array_equal(new, labels):
@@ -277,7 +327,8 @@ class ColourClusterer:
                 raise PrvdError(
                     f"init_centers must have shape ({self.n_clusters}, 3), got {init_centers.shape}"
                 )
-        self._fit(X, init_centers)
+        colours, weights, inverse = _distinct_colours(X)
+        self.labels_ = self._fit(colours, weights, init_centers)[inverse]
         return self
 
     def dissimilarity(self, X: np.ndarray) -> np.ndarray:
@@ -298,11 +349,12 @@ class ColourClusterer:
     def predict(self, X: np.ndarray) -> np.ndarray:
         """(N,) int labels in [0, c): the cluster of least dissimilarity of each colour."""
         self._check_fitted()
-        X = _as_colours(X)
-        out = np.empty(len(X), dtype=np.intp)
-        for start in range(0, len(X), _CHUNK):
-            out[start : start + _CHUNK] = np.argmin(self._dissimilarity(X[start : start + _CHUNK]), axis=1)
-        return out
+        colours, _, inverse = _distinct_colours(_as_colours(X))
+        out = np.empty(len(colours), dtype=np.intp)
+        for start in range(0, len(colours), _CHUNK):
+            out[start : start + _CHUNK] = np.argmin(self._dissimilarity(colours[start : start + _CHUNK]),
+                                                    axis=1)
+        return out[inverse]
 
     def predict_image(self, image: np.ndarray) -> np.ndarray:
         """Label every pixel of an (H, W, 3) RGB image; returns (H, W) int labels in [0, c)."""
@@ -313,7 +365,8 @@ class ColourClusterer:
 
     # -- for subclasses ---------------------------------------------------------------------
 
-    def _fit(self, X: np.ndarray, init_centers: np.ndarray | None) -> None:
+    def _fit(self, X: np.ndarray, w: np.ndarray, init_centers: np.ndarray | None) -> np.ndarray:
+        """Fits on distinct colours ``X`` (U, 3) of pixel counts ``w`` (U,); returns their labels."""
         raise NotImplementedError
 
     def _chunked_dissimilarity(self, X: np.ndarray) -> np.ndarray:
@@ -330,7 +383,7 @@ class ColourClusterer:
             raise PrvdError(f"{type(self).__name__} is not fitted; call fit(X) first")
 
     def _initial_partition(
-        self, X: np.ndarray, init_centers: np.ndarray | None
+        self, X: np.ndarray, w: np.ndarray, init_centers: np.ndarray | None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Step I of the paper: centres by Euclidean distances, each pixel to the nearest.
 
@@ -342,7 +395,7 @@ class ColourClusterer:
         """
         if init_centers is None:
             rng = np.random.default_rng(self.seed)
-            init_centers, _, _ = _lloyd(X, _kmeans_pp(X, self.n_clusters, rng), self.max_iter)
+            init_centers, _, _ = _lloyd(X, w, _kmeans_pp(X, w, self.n_clusters, rng), self.max_iter)
         d = _sq_euclidean(X, init_centers)
         labels = np.argmin(d, axis=1)
         return labels, d[np.arange(len(X)), labels]
@@ -356,10 +409,11 @@ class EuclideanKMeans(ColourClusterer):
 
     name = "euclidean"
 
-    def _fit(self, X: np.ndarray, init_centers: np.ndarray | None) -> None:
+    def _fit(self, X: np.ndarray, w: np.ndarray, init_centers: np.ndarray | None) -> np.ndarray:
         if init_centers is None:
-            init_centers = _kmeans_pp(X, self.n_clusters, np.random.default_rng(self.seed))
-        self.centers_, self.labels_, self.n_iter_ = _lloyd(X, init_centers.copy(), self.max_iter)
+            init_centers = _kmeans_pp(X, w, self.n_clusters, np.random.default_rng(self.seed))
+        self.centers_, labels, self.n_iter_ = _lloyd(X, w, init_centers.copy(), self.max_iter)
+        return labels
 
     def _dissimilarity(self, X: np.ndarray) -> np.ndarray:
         return _sq_euclidean(X, self.centers_)
@@ -367,6 +421,7 @@ class EuclideanKMeans(ColourClusterer):
 
 def _gaussians(
     X: np.ndarray,
+    w: np.ndarray,
     labels: np.ndarray,
     c: int,
     misfit: np.ndarray,
@@ -378,14 +433,15 @@ def _gaussians(
     or, on the first estimate, takes the pooled within-cluster covariance; an empty
     cluster is re-seeded at the worst-fitting pixel (largest ``misfit``).
     """
-    centers, counts = _centroids(X, labels, c, misfit)
+    centers, counts = _centroids(X, w, labels, c, misfit)
     diff = X - centers[labels]
-    pooled = _ridge(diff.T @ diff / len(X))
+    weighted = diff * w[:, None]
+    pooled = _ridge(weighted.T @ diff / w.sum())
     covs = np.empty((c, 3, 3))
     for k in range(c):
         if counts[k] >= _MIN_COV_SAMPLES:
-            d = diff[labels == k]
-            covs[k] = _ridge(d.T @ d / counts[k])
+            mine = labels == k
+            covs[k] = _ridge(weighted[mine].T @ diff[mine] / counts[k])
         else:
             covs[k] = previous_covs[k] if previous_covs is not None else pooled
     return centers, covs, counts
@@ -416,14 +472,14 @@ class MahalanobisKMeans(ColourClusterer):
         super().__init__(n_clusters, seed, max_iter)
         self.covariances_: np.ndarray | None = None
 
-    def _fit(self, X: np.ndarray, init_centers: np.ndarray | None) -> None:
+    def _fit(self, X: np.ndarray, w: np.ndarray, init_centers: np.ndarray | None) -> np.ndarray:
         c = self.n_clusters
-        labels, misfit = self._initial_partition(X, init_centers)
+        labels, misfit = self._initial_partition(X, w, init_centers)
         covs = None
         self.n_iter_ = 0
         while self.n_iter_ < self.max_iter:
             self.n_iter_ += 1
-            self.centers_, covs, _ = _gaussians(X, labels, c, misfit, covs)
+            self.centers_, covs, _ = _gaussians(X, w, labels, c, misfit, covs)
             self._set_covariances(covs)
             d = self._chunked_dissimilarity(X)
             new = np.argmin(d, axis=1)
@@ -431,7 +487,7 @@ class MahalanobisKMeans(ColourClusterer):
             if np.array_equal(new, labels):
                 break
             labels = new
-        self.labels_ = labels
+        return labels
 
     def _set_covariances(self, covs: np.ndarray) -> None:
         self.covariances_ = covs
@@ -490,10 +546,27 @@ class HOSClustering(ColourClusterer):
            ``max_outer`` outer iterations pass.
         VII. Keep the centres and the moments.
 
+    "Unchanged" means that no cluster's centroid moved by more than ``tol`` [level] with the
+    new partition (the partition itself, when ``tol`` = 0). On a noisy background the exact
+    partition keeps creeping (a few pixels a step swap between two background clusters, or
+    flip back and forth for ever) and the loops would run their full 20 x 10 iterations,
+    while a marker's cluster, being small, moves far when it gains or loses pixels.
+
     Robustness: covariances carry the ridge (1e-3 · trace(R)/3 + 1/12) · I [level²]; a cluster
     with fewer than 4 pixels keeps its previous covariance, an empty one is re-seeded at the
     worst-fitting pixel, and a cluster with fewer than 50 pixels gets zero higher-order
     coefficients (it is treated as Gaussian).
+
+    Evaluation. With ``fast`` (the default) d_k is evaluated as a polynomial: in the scaled
+    colour x̃ = (x − 127.5)/127.5 ∈ [−1, 1]³, y = A_k x̃ + b_k is affine, so ½ yᵀy and C_k(y)
+    are polynomials of total degree 2 and m in x̃. Their coefficients over the monomials
+    x̃^β, |β| <= m, are expanded exactly (products of the affine forms through the Hermite
+    recurrence) whenever the moments change, and d_k of all clusters is then one product of
+    the pixels' monomials with the stacked coefficients. Cancellation among the expanded
+    terms costs at most about 1e-16 · (127.5/σ_min)^m of absolute accuracy (1e-5 for
+    σ_min = 0.3 levels, the ridge's floor, and m = 4), far below any decision margin.
+    ``fast=False`` evaluates eq. (2) per pixel and cluster as written above (the reference
+    the polynomial form is tested against).
 
     Args:
         n_clusters: Number of clusters c.
@@ -501,6 +574,8 @@ class HOSClustering(ColourClusterer):
         max_iter: Maximum inner iterations (Steps III-IV) per outer iteration.
         order: Order m of the expansion, >= 3.
         max_outer: Maximum outer iterations (Steps III-VI).
+        fast: Evaluate d_k as one polynomial per cluster (see Evaluation).
+        tol: Largest centroid move in [level] for a partition to count as unchanged, >= 0.
 
     Attributes:
         centers_: (c, 3) means μ_k in [level].
@@ -514,15 +589,20 @@ class HOSClustering(ColourClusterer):
     name = "hos"
 
     def __init__(
-        self, n_clusters: int = 4, seed: int = 0, max_iter: int = 20, order: int = 4, max_outer: int = 10
+        self, n_clusters: int = 4, seed: int = 0, max_iter: int = 20, order: int = 4, max_outer: int = 10,
+        fast: bool = True, tol: float = DEFAULT_TOL,
     ):
         super().__init__(n_clusters, seed, max_iter)
         if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 3:
             raise PrvdError(f"HOS order m must be an integer >= 3, got {order!r}")
         if isinstance(max_outer, bool) or not isinstance(max_outer, (int, np.integer)) or max_outer < 1:
             raise PrvdError(f"max_outer must be a positive integer, got {max_outer!r}")
+        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0.0 <= tol < math.inf:
+            raise PrvdError(f"tol must be a centroid move >= 0 in [level], got {tol!r}")
         self.order = int(order)
         self.max_outer = int(max_outer)
+        self.fast = bool(fast)
+        self.tol = float(tol)
         self.multi_indices_ = multi_indices(3, self.order, 3)
         factorials = np.array([math.factorial(a) for a in range(self.order + 1)], dtype=float)
         self._alpha_factorial = np.prod(factorials[self.multi_indices_], axis=1)
@@ -531,66 +611,126 @@ class HOSClustering(ColourClusterer):
         for j, (a0, a1, _) in enumerate(self.multi_indices_):
             groups.setdefault((int(a0), int(a1)), []).append(j)
         self._groups = [(a0, a1, np.array(rows)) for (a0, a1), rows in groups.items()]
+        self._poly = _Polynomials(self.order)
+        self._coefficients: np.ndarray | None = None  # (P, 2c) of ½ yᵀy and C_k in x̃
         self.covariances_: np.ndarray | None = None
         self.hermite_coefficients_: np.ndarray | None = None
         self.n_outer_: int = 0
 
-    def _fit(self, X: np.ndarray, init_centers: np.ndarray | None) -> None:
+    def _fit(self, X: np.ndarray, w: np.ndarray, init_centers: np.ndarray | None) -> np.ndarray:
         c = self.n_clusters
+        # The monomials of the training colours, once: every assignment is then one product.
+        monomials = self._poly.monomials(_scaled(X)) if self.fast else None
         # Step I.
-        labels, misfit = self._initial_partition(X, init_centers)
+        labels, misfit = self._initial_partition(X, w, init_centers)
         # Step II.
-        self._estimate_moments(X, labels, misfit, None)
+        self._estimate_moments(X, w, labels, misfit, None)
         self.n_iter_ = self.n_outer_ = 0
+
+        def unchanged(new: np.ndarray, old: np.ndarray) -> bool:
+            moved = new != old
+            if not moved.any():
+                return True
+            if self.tol == 0.0:
+                return False
+            before, _ = _centroids(X, w, old, c, misfit)
+            after, _ = _centroids(X, w, new, c, misfit)
+            return float(np.max(np.abs(after - before))) <= self.tol
+
         while self.n_outer_ < self.max_outer:
             self.n_outer_ += 1
             for _ in range(self.max_iter):
                 # Step III (covariances and coefficients stay fixed in the inner loop).
-                self.centers_, _ = _centroids(X, labels, c, misfit)
+                self.centers_, _ = _centroids(X, w, labels, c, misfit)
+                self._expand()
                 # Step IV.
-                new, misfit = self._assign(X)
+                new, misfit = self._assign(X, monomials)
                 self.n_iter_ += 1
-                if np.array_equal(new, labels):
-                    break
+                done = unchanged(new, labels)
                 labels = new
+                if done:
+                    break
             # Step V.
-            self._estimate_moments(X, labels, misfit, self.covariances_)
+            self._estimate_moments(X, w, labels, misfit, self.covariances_)
             # Step VI.
-            new, misfit = self._assign(X)
-            if np.array_equal(new, labels):
-                break
+            new, misfit = self._assign(X, monomials)
+            done = unchanged(new, labels)
             labels = new
+            if done:
+                break
         # Step VII: centres and moments are the attributes.
-        self.labels_ = labels
+        return labels
 
-    def _assign(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        d = self._chunked_dissimilarity(X)
+    def _assign(self, X: np.ndarray, monomials: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        if monomials is not None:
+            d = np.empty((len(X), self.n_clusters))
+            for start in range(0, len(X), _CHUNK):
+                d[start : start + _CHUNK] = self._polynomial_dissimilarity(monomials[start : start + _CHUNK])
+        else:
+            d = self._chunked_dissimilarity(X)
         labels = np.argmin(d, axis=1)
         return labels, d[np.arange(len(X)), labels]
 
     def _estimate_moments(
-        self, X: np.ndarray, labels: np.ndarray, misfit: np.ndarray, previous_covs: np.ndarray | None
+        self, X: np.ndarray, w: np.ndarray, labels: np.ndarray, misfit: np.ndarray,
+        previous_covs: np.ndarray | None,
     ) -> None:
         """Means, covariances and Hermite coefficients E_k[He_α(y)] of every cluster."""
-        centers, covs, counts = _gaussians(X, labels, self.n_clusters, misfit, previous_covs)
+        centers, covs, counts = _gaussians(X, w, labels, self.n_clusters, misfit, previous_covs)
         self.centers_ = centers
         self._set_covariances(covs)
         coefs = np.zeros((self.n_clusters, len(self.multi_indices_)))
+        a = self.multi_indices_
         for k in range(self.n_clusters):
             if counts[k] >= _MIN_HOS_SAMPLES:
-                y = (X[labels == k] - centers[k]) @ self._whiteners[k]
+                mine = labels == k
+                y = (X[mine] - centers[k]) @ self._whiteners[k]
                 table = _hermite_table(self.order, y.T)  # (m+1, 3, n_k)
-                a = self.multi_indices_
-                coefs[k] = np.mean(table[a[:, 0], 0] * table[a[:, 1], 1] * table[a[:, 2], 2], axis=1)
+                basis = table[a[:, 0], 0] * table[a[:, 1], 1] * table[a[:, 2], 2]  # (K, n_k)
+                coefs[k] = basis @ w[mine] / counts[k]
         self.hermite_coefficients_ = coefs
+        self._expand()
 
     def _set_covariances(self, covs: np.ndarray) -> None:
         self.covariances_ = covs
         self._whiteners, logdets = _whiteners(covs)
         self._half_logdets = 0.5 * (logdets + 3.0 * math.log(2.0 * math.pi))  # ½ log det(2π R_k)
 
+    def _expand(self) -> None:
+        """The coefficients over the monomials of x̃ of ½ yᵀy and C_k(y), every cluster k."""
+        if not self.fast or self.hermite_coefficients_ is None:
+            return
+        P = self._poly
+        # y = W (x - μ) with x = 127.5 (x̃ + 1): y = A x̃ + b.
+        A = _SCALE * self._whiteners  # (c, 3, 3), row i gives y_i
+        b = np.einsum("kij,kj->ki", self._whiteners, _OFFSET - self.centers_)
+        c = self.n_clusters
+        lin = np.stack([P.affine(b[:, i], A[:, i, :]) for i in range(3)])  # (3, c, P): y_i
+        he = np.stack(P.hermite(lin.reshape(3 * c, P.P))).reshape(self.order + 1, 3, c, P.P)  # He_n(y_i)
+        weights = self.hermite_coefficients_ / self._alpha_factorial  # (c, K)
+        # C = Σ over the groups (α0, α1) of He_α0(y0) He_α1(y1) · Σ_α2 w_α He_α2(y2), all
+        # groups and clusters in two stacked products.
+        a = self.multi_indices_
+        inner = np.zeros((len(self._groups), c, P.P))
+        for g, (_, _, rows) in enumerate(self._groups):
+            inner[g] = np.einsum("kr,rkp->kp", weights[:, rows], he[a[rows, 2], 2])
+        first = np.array([a0 for a0, _, _ in self._groups])
+        second = np.array([a1 for _, a1, _ in self._groups])
+        outer = P.mul(he[first, 0].reshape(-1, P.P), he[second, 1].reshape(-1, P.P))
+        correction = P.mul(outer, inner.reshape(-1, P.P)).reshape(len(self._groups), c, P.P).sum(axis=0)
+        flat = lin.reshape(3 * c, P.P)
+        quadratic = 0.5 * P.mul(flat, flat).reshape(3, c, P.P).sum(axis=0)
+        self._coefficients = np.concatenate([quadratic.T, correction.T], axis=1)
+
+    def _polynomial_dissimilarity(self, monomials: np.ndarray) -> np.ndarray:
+        c = self.n_clusters
+        v = monomials @ self._coefficients
+        return v[:, :c] + self._half_logdets - np.log(np.maximum(1.0 + v[:, c:], _GC_FLOOR))
+
     def gram_charlier_correction(self, X: np.ndarray) -> np.ndarray:
         """The unclamped correction C_k(y) of the Gram-Charlier bracket (see the class docs).
+
+        Evaluated per pixel and cluster from the Hermite tables, whatever ``fast`` says.
 
         Args:
             X: (N, 3) RGB colours in [0, 255].
@@ -626,6 +766,12 @@ class HOSClustering(ColourClusterer):
         return out
 
     def _dissimilarity(self, X: np.ndarray) -> np.ndarray:
+        if self.fast:
+            return self._polynomial_dissimilarity(self._poly.monomials(_scaled(X)))
+        return self._direct_dissimilarity(X)
+
+    def _direct_dissimilarity(self, X: np.ndarray) -> np.ndarray:
+        """d_k per pixel and cluster from the whitened colours and Hermite tables (eq. 2 as written)."""
         out = np.empty((len(X), self.n_clusters))
         for k in range(self.n_clusters):
             yt = ((X - self.centers_[k]) @ self._whiteners[k]).T  # (3, n), R^{-1/2} symmetric.
@@ -636,6 +782,74 @@ class HOSClustering(ColourClusterer):
                 - np.log(np.maximum(bracket, _GC_FLOOR))
             )
         return out
+
+
+# The polynomial form works in x̃ = (x - _OFFSET) / _SCALE, the RGB cube mapped onto [-1, 1]³, so
+# that no monomial of a colour exceeds 1 in magnitude.
+_OFFSET = 127.5
+_SCALE = 127.5
+
+
+def _scaled(X: np.ndarray) -> np.ndarray:
+    return (X - _OFFSET) / _SCALE
+
+
+class _Polynomials:
+    """Polynomials of total degree <= m in 3 variables, many at once.
+
+    A polynomial is its coefficient vector over the monomials x^β of :func:`multi_indices`
+    (0, m) (P = C(m + 3, 3) of them); a stack of c polynomials is a (c, P) array. Products
+    whose degree would exceed m are never formed here (every product below is of Hermite
+    polynomials whose orders add up to at most m).
+    """
+
+    def __init__(self, order: int):
+        self.order = order
+        self.exponents = multi_indices(0, order)
+        index = {tuple(int(v) for v in e): i for i, e in enumerate(self.exponents)}
+        self.P = len(self.exponents)
+        self.unit = [index[tuple(int(i == j) for j in range(3))] for i in range(3)]
+        left, right, target = [], [], []
+        for i, a in enumerate(self.exponents):
+            for j, b in enumerate(self.exponents):
+                s = tuple(int(v) for v in a + b)
+                if sum(s) <= order:
+                    left.append(i)
+                    right.append(j)
+                    target.append(index[s])
+        self._left, self._right = np.array(left), np.array(right)
+        self._gather = np.zeros((len(target), self.P))
+        self._gather[np.arange(len(target)), target] = 1.0
+
+    def affine(self, constant: np.ndarray, linear: np.ndarray) -> np.ndarray:
+        """(c, P) polynomials constant + linear @ x from (c,) and (c, 3)."""
+        out = np.zeros((len(constant), self.P))
+        out[:, 0] = constant
+        out[:, self.unit] = linear
+        return out
+
+    def mul(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(c, P) products of two (c, P) stacks."""
+        return (a[:, self._left] * b[:, self._right]) @ self._gather
+
+    def hermite(self, y: np.ndarray) -> list[np.ndarray]:
+        """He_0(y) ... He_m(y) of a stack of affine polynomials y (c, P), by the recurrence."""
+        one = np.zeros_like(y)
+        one[:, 0] = 1.0
+        out = [one, y]
+        for n in range(1, self.order):
+            out.append(self.mul(y, out[n]) - n * out[n - 1])
+        return out
+
+    def monomials(self, X: np.ndarray) -> np.ndarray:
+        """(N, P) values of every monomial at points (N, 3)."""
+        powers = np.empty((self.order + 1, 3, len(X)))
+        powers[0] = 1.0
+        powers[1] = X.T
+        for n in range(2, self.order + 1):
+            np.multiply(powers[n - 1], X.T, out=powers[n])
+        e = self.exponents
+        return (powers[e[:, 0], 0] * powers[e[:, 1], 1] * powers[e[:, 2], 2]).T
 
 
 _CLASSES: dict[str, type[ColourClusterer]] = {
