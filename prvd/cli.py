@@ -139,27 +139,63 @@ def _track(args: argparse.Namespace, console: Console) -> int:
 
 
 def _compare_arguments(cmp_: argparse.ArgumentParser) -> None:
-    cmp_.add_argument("demos", nargs="+", help="demo dirs or demo sets (synthetic, with masks)")
+    cmp_.add_argument("demos", nargs="+", help="demo dirs or demo sets (synthetic, with masks), of one "
+                      "or several imaging conditions")
     cmp_.add_argument("--methods", default="hos,mahalanobis,euclidean,sklearn-gmm",
                       help="comma-separated methods (default: all three and sklearn-gmm)")
     cmp_.add_argument("--frames", type=int, default=6, help="frames per demo (default: 6)")
-    cmp_.add_argument("--out", default=".", help="folder for clustering.csv and clustering.png")
+    cmp_.add_argument("--out", default=".", help="folder for clustering_<condition>.csv and .png, one pair "
+                      "per condition of the demos (their meta.json's conditions; clean when none)")
+
+
+def _compare_groups(args: argparse.Namespace) -> dict:
+    from .demo import demo_dirs
+    from .vision.compare import group_by_condition
+
+    return group_by_condition([d for arg in args.demos for d in demo_dirs(arg)])
+
+
+def _compare_outputs(args: argparse.Namespace) -> list[Path]:
+    from .vision.compare import condition_files
+
+    return [Path(args.out) / f for condition in _compare_groups(args) for f in condition_files(condition)]
 
 
 def _compare(args: argparse.Namespace, console: Console) -> int:
-    from .demo import demo_dirs
-    from .vision.compare import compare_clustering, format_table, save_figure, write_scores_csv
+    from .errors import UnknownNameError
+    from .vision.compare import (
+        BASELINE,
+        CLUSTERING_METHODS,
+        compare_clustering,
+        condition_files,
+        format_table,
+        save_figure,
+        write_scores_csv,
+    )
 
-    dirs = [d for arg in args.demos for d in demo_dirs(arg)]
+    known = (*CLUSTERING_METHODS, BASELINE)
     methods = args.methods.split(",")
-    scores, figure = compare_clustering(dirs, methods=methods, frames_per_demo=args.frames)
+    for method in methods:
+        if method not in known:
+            raise UnknownNameError("clustering method", method, known)
+    if args.frames < 1:
+        raise PrvdError(f"--frames {args.frames}: need at least 1 frame per demo")
+    groups = _compare_groups(args)
     out = Path(args.out)
-    with write_atomic(out / "clustering.csv") as tmp:
-        write_scores_csv(scores, tmp)
-    with write_atomic(out / "clustering.png") as tmp:
-        save_figure(figure, methods, tmp)
-    print(format_table(scores))
-    print(f"wrote {out / 'clustering.csv'} and {out / 'clustering.png'}")
+    results = {}
+    with console.progress(sum(len(d) for d in groups.values()), "demo", "compare-clustering") as advance:
+        for condition, dirs in groups.items():
+            results[condition] = compare_clustering(dirs, methods=methods, frames_per_demo=args.frames,
+                                                    on_demo=advance)
+    for condition, (scores, figure) in results.items():
+        table, image = (out / f for f in condition_files(condition))
+        with write_atomic(table) as tmp:
+            write_scores_csv(scores, tmp)
+        with write_atomic(image) as tmp:
+            save_figure(figure, methods, tmp)
+        print(f"{condition}: {len(groups[condition])} demos, {args.frames} frames each, both views")
+        print(format_table(scores))
+        print(f"wrote {table} and {image}\n")
     return 0
 
 
@@ -369,10 +405,12 @@ def commands() -> list[Command]:
             "Fit each clustering method on the same pixels of each demo's first stereo pair and score "
             "its segmentation of evenly spread frames against the truth masks: per method and marker, "
             "pixel precision, recall, F1, IoU, centroid error in px and time per frame. scikit-learn's "
-            "GaussianMixture is the outside baseline. Writes clustering.csv and clustering.png (a frame "
-            "beside each method's segmentation, like the paper's Fig. 4).",
+            "GaussianMixture, with the same clusters and initial centres, is the outside baseline. Demos "
+            "are grouped by the imaging conditions their meta.json records (clean when none); each "
+            "condition gets a table, clustering_<condition>.csv, and a figure, clustering_<condition>.png "
+            "(a frame beside each method's segmentation, like the paper's Fig. 4).",
             _compare_arguments, _compare, quiet=False,
-            outputs=lambda a: [Path(a.out) / "clustering.csv", Path(a.out) / "clustering.png"],
+            inputs=lambda a: a.demos, outputs=_compare_outputs,
         ),
         Command(
             "learn", "learn one optimal path and a robot program from a demo set",
