@@ -53,8 +53,11 @@ through the other camera and the card's edges separate the card's shadow from th
 the card is narrowed). Its speed takes it across the markers' cone in ``occluder_duration``;
 far from the crossing it is parked out of view.
 
-Cost: a few milliseconds per call (texture synthesis dominates, ~5 ms per 256² texture); the
-dressing adds a few dozen geoms, which do not change the rendering time measurably.
+Cost: a call takes 0.1-0.15 s for ``hard`` (two 256² textures, one compile of the undressed
+scene to find the task's objects, rejection sampling, the occluder's plan). Rendering a dressed
+frame costs more than a clean one, mostly for texture sampling in the software rasteriser: a
+640x480 stereo frame with full-frame labels took 1.5x (``lab``) and 1.7x (``hard``) the clean
+frame's time, interleaved frame by frame in one run on 2 shared cores.
 """
 
 from __future__ import annotations
@@ -248,8 +251,13 @@ class _OccluderPlan:
     quat: np.ndarray
 
     def position(self, t: float) -> np.ndarray:
-        s = float(np.clip(self.speed * (t - self.time), -OCCLUDER_PARK, OCCLUDER_PARK))
-        return self.crossing + s * self.direction
+        """Centre (3,) [m] of the card at time ``t`` [s]."""
+        return self.positions(np.array([t]))[0]
+
+    def positions(self, times: np.ndarray) -> np.ndarray:
+        """Centres (N, 3) [m] of the card at ``times`` (N,) [s]."""
+        s = np.clip(self.speed * (np.asarray(times, float) - self.time), -OCCLUDER_PARK, OCCLUDER_PARK)
+        return self.crossing + s[:, None] * self.direction
 
 
 @dataclass
@@ -603,25 +611,30 @@ def _add_clutter(root: mjcf.RootElement, placer: _Placer, rng: np.random.Generat
 # The occluder.
 
 
-def _card_corners(centre: np.ndarray, axes: np.ndarray, half: float) -> np.ndarray:
-    """(4, 3) corners, in order around it, of a square card of half width ``half`` [m] centred at
-    ``centre`` [m] spanning ``axes`` (2, 3)."""
+def _card_corners(centres: np.ndarray, axes: np.ndarray, half: float) -> np.ndarray:
+    """(N, 4, 3) corners, in order around it, of square cards of half width ``half`` [m] centred
+    at ``centres`` (N, 3) [m] spanning ``axes`` (2, 3)."""
     signs = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)
-    return centre + half * signs @ axes
+    return centres[:, None, :] + half * (signs @ axes)[None]
 
 
-def _shadows(camera: np.ndarray, corners: np.ndarray, centre: np.ndarray, radius: float) -> bool:
-    """Whether a sphere may lie in the card's shadow seen from ``camera`` [m]: False only when
-    one of the four planes through the camera and a card edge separates it from the shadow."""
-    inside = corners.mean(axis=0) - camera
-    for i in range(4):
-        n = np.cross(corners[i] - camera, corners[(i + 1) % 4] - camera)
-        n /= np.linalg.norm(n)
-        if n @ inside > 0:
-            n = -n
-        if n @ (centre - camera) > radius:
-            return False
-    return True
+def _shadows(camera: np.ndarray, corners: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:
+    """(N,) whether each sphere may lie in its card's shadow seen from ``camera`` [m]: False only
+    where one of the four planes through the camera and a card edge separates it from the shadow.
+
+    Args:
+        camera: Camera position (3,) [m].
+        corners: (N, 4, 3) card corners [m], in order around each card.
+        centres: (N, 3) sphere centres [m].
+        radius: Sphere radius [m].
+    """
+    rays = corners - camera
+    normals = np.cross(rays, np.roll(rays, -1, axis=1))
+    normals /= np.linalg.norm(normals, axis=2, keepdims=True)
+    inside = rays.mean(axis=1)
+    normals *= -np.sign(np.einsum("nkd,nd->nk", normals, inside))[..., None]  # outward
+    outside = np.einsum("nkd,nd->nk", normals, centres - camera)
+    return ~np.any(outside > radius, axis=1)
 
 
 def _plan_occluder(rng: np.random.Generator, rig: StereoRigSpec, tcp_path: np.ndarray, times: np.ndarray,
@@ -649,12 +662,8 @@ def _plan_occluder(rng: np.random.Generator, rig: StereoRigSpec, tcp_path: np.nd
             # While the card's edge is within `reach` of the crossing it overlaps the markers' cone.
             reach = half + (1 - f) * MARKER_REACH
             plan = _OccluderPlan(tcp + f * distance * a, m, 2 * reach / duration, t_cross, quat)
-            clear = not any(
-                _shadows(other, _card_corners(plan.position(t), np.stack([b, m]), half), p,
-                         MARKER_REACH + OCCLUDER_MARGIN)
-                for t, p in zip(times, tcp_path)
-            )
-            if clear:
+            cards = _card_corners(plan.positions(times), np.stack([b, m]), half)
+            if not _shadows(other, cards, tcp_path, MARKER_REACH + OCCLUDER_MARGIN).any():
                 drawn = {"camera": name, "time_s": round(t_cross, 4), "fraction": round(float(f), 4),
                          "size_m": round(2 * half, 4), "duration_s": round(duration, 4),
                          "speed_m_s": round(plan.speed, 4), "crossing": np.round(plan.crossing, 5).tolist()}
