@@ -84,6 +84,14 @@ def _track_arguments(trk: argparse.ArgumentParser) -> None:
                      help="segment whole frames every frame instead of predicted windows")
     trk.add_argument("--out", help="tracks file to write, .npz, with its .csv beside it "
                      "(default: DEMO/tracks.npz)")
+    trk.add_argument("--video", metavar="FILE.mp4",
+                     help="also write an overlay video: both views side by side with each marker's "
+                     "search window, measurement, IEKF prediction, status colour and reprojected "
+                     "3-D estimate, and the frame number and time")
+    trk.add_argument("--truth-report", action="store_true",
+                     help="with truth.npz: per marker, the coverage (frames measured in both views "
+                     "of those where both views show at least half the marker), false two-view "
+                     "measurements, RMS and max error, against the oracle floor")
 
 
 def _track_out(args: argparse.Namespace) -> Path:
@@ -93,19 +101,34 @@ def _track_out(args: argparse.Namespace) -> Path:
     return out
 
 
+def _track_video(args: argparse.Namespace) -> Path | None:
+    if not args.video:
+        return None
+    video = Path(args.video)
+    if video.suffix.lower() != ".mp4":
+        raise PrvdError(f"--video {video}: the overlay is an mp4 video; give a name ending in .mp4")
+    return video
+
+
 def _demo_files(demo: str) -> list[Path]:
     d = Path(demo)
     return [d / "meta.json", d / "rig.json", d / "markers.json", d / "truth.npz"]
 
 
 def _track(args: argparse.Namespace, console: Console) -> int:
+    import contextlib
+
     from .demo import DemoReader
     from .tracks import STATUS_NAMES
-    from .vision.evaluate import oracle_floor, track_error
+    from .vision.evaluate import oracle_floor, track_error, truth_report
+    from .vision.overlay import OverlayWriter
     from .vision.tracker import TrackerConfig, track_demo
 
     demo = DemoReader(args.demo)
     out = _track_out(args)
+    video = _track_video(args)
+    if args.truth_report and not demo.has_truth:
+        raise PrvdError(f"--truth-report: {demo.path} has no truth.npz (only synthetic demos have one)")
     n_markers = len(demo.markers)
     if args.clusters is not None and args.clusters <= n_markers:
         raise PrvdError(f"--clusters must exceed the {n_markers} markers (one cluster each plus "
@@ -114,13 +137,24 @@ def _track(args: argparse.Namespace, console: Console) -> int:
     config = TrackerConfig(method=args.method, model=args.model, full_frame=args.full_frame,
                            n_background=background, order=args.order)
     start = time.perf_counter()
-    with console.progress(demo.n_frames, "frame", f"track {demo.path.name}") as advance:
-        tracks = track_demo(demo, config, on_frame=lambda k, n: advance(1))
-    wall = time.perf_counter() - start
+    with contextlib.ExitStack() as stack:
+        overlay = None
+        if video is not None:
+            overlay = stack.enter_context(OverlayWriter(stack.enter_context(write_atomic(video)),
+                                                        demo.markers, demo.fps))
+        advance = stack.enter_context(console.progress(demo.n_frames, "frame", f"track {demo.path.name}"))
+        tracks = track_demo(demo, config, on_frame=lambda k, n: advance(1),
+                            on_report=overlay.add if overlay is not None else None)
+        wall = time.perf_counter() - start
+        overlay_frames = overlay.frames if overlay is not None else 0
+        if overlay is not None:
+            overlay.close()  # before write_atomic moves the file into place
     out.parent.mkdir(parents=True, exist_ok=True)
     tracks.save(out)
     F = len(tracks.time)
     console.say(f"{out} (+ .csv): {F} frames, {F / wall:.1f} stereo frames/s, method {args.method}")
+    if video is not None:
+        console.say(f"{video}: overlay video, {overlay_frames} frames")
     for m, name in enumerate(tracks.marker_names):
         counts = np.bincount(tracks.status[:, m], minlength=4)
         console.say(f"  {name:8s} " + ", ".join(f"{STATUS_NAMES[s]} {counts[s]}" for s in range(4)))
@@ -132,6 +166,8 @@ def _track(args: argparse.Namespace, console: Console) -> int:
                     f"max {err.max_mm:.2f} mm over {err.n} samples")
         console.say(f"oracle floor (truth-mask centroids triangulated): RMS {floor.rms_mm:.2f} mm, "
                     f"max {floor.max_mm:.2f} mm; tracker / floor = {ratio:.2f}")
+    if args.truth_report:
+        print(truth_report(tracks, demo).format())
     return 0
 
 
@@ -395,10 +431,12 @@ def commands() -> list[Command]:
             "Segment the glove markers by colour clustering, track each with an iterated EKF on stereo "
             "pixel measurements through predicted search windows, and write tracks.npz and tracks.csv. "
             "Works on any prvd-demo/1 demo dir (PNG or video views, any calibrated rig). Where "
-            "truth.npz exists, prints the 3-D error and the oracle floor.",
+            "truth.npz exists, prints the 3-D error and the oracle floor. A marker whose colour "
+            "(markers.json) no frame shows is refused (exit 2). --video writes an overlay video "
+            "of the tracker's work.",
             _track_arguments, _track,
             inputs=lambda a: _demo_files(a.demo),
-            outputs=lambda a: [_track_out(a), _track_out(a).with_suffix(".csv")],
+            outputs=lambda a: [_track_out(a), _track_out(a).with_suffix(".csv"), _track_video(a)],
         ),
         Command(
             "compare-clustering", "score the colour clustering methods against truth masks",

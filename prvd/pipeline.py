@@ -118,6 +118,7 @@ def learn_to_folder(
         finally:
             if bar is not None:
                 bar.close()
+        unusable = _unusable_frames(dirs, tracks, tmp / "tracks")
         learned = learn(effectors, features, lam=lam)
         name = _program_name(dirs[0])
         program, report = program_from_path(learned.path, learned.segmentation, name=name,
@@ -134,6 +135,7 @@ def learn_to_folder(
             "lambda_position": learned.splines["position"].lam,
             "effective_dof_position": learned.splines["position"].effective_dof,
             "bundle_volume_cm3": 1e6 * learned.bundle.volume,
+            "unusable_frames": unusable,
             "orientation_against_truth": _orientation_against_truth(learned, dirs),
             "program": report.to_json(),
             "wall_time_s": time.perf_counter() - start,
@@ -157,7 +159,45 @@ def learn_to_folder(
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    return learned_summary(out, report, dirs, tracks, learned, tolerance, summary["wall_time_s"]), learned
+    text = learned_summary(out, report, dirs, tracks, learned, tolerance, summary["wall_time_s"])
+    return text + "\n" + _unusable_text(unusable), learned
+
+
+def _unusable_frames(dirs: Sequence[Path], source: str, tracks_dir: Path) -> dict:
+    """Per demo, the frames learning could not use: the grip's markers or the wrist had no
+    estimate (lost by the tracker), so the gripper's pose there is interpolated. A count and
+    [first, last] runs of frame indices; ``learn.json``'s ``unusable_frames``."""
+    from .learn.effector import effector_from_tracks, effector_from_truth
+    from .markers import Grip
+    from .tracks import Tracks
+
+    out = {}
+    for d in dirs:
+        demo = DemoReader(d)
+        grip = demo.markers.grip or Grip()
+        if source == "vision":
+            own = demo.path / "tracks.npz"
+            t = Tracks.load(own if own.is_file() else tracks_dir / f"{demo.path.name}.npz")
+            valid = effector_from_tracks(t, where=str(demo.path), grip=grip).valid
+        else:
+            valid = effector_from_truth(demo.truth(), where=str(demo.path), grip=grip).valid
+        bad = np.flatnonzero(~np.asarray(valid, bool))
+        runs = np.split(bad, np.flatnonzero(np.diff(bad) > 1) + 1) if bad.size else []
+        out[demo.path.name] = {"frames": int(len(valid)), "unusable": int(bad.size),
+                               "runs": [[int(r[0]), int(r[-1])] for r in runs]}
+    return out
+
+
+def _unusable_text(unusable: dict) -> str:
+    bad = {name: u for name, u in unusable.items() if u["unusable"]}
+    if not bad:
+        return "  unusable frames: none (every frame had the grip's markers and the wrist)"
+    parts = []
+    for name, u in bad.items():
+        runs = ", ".join(f"{a}-{b}" if b > a else f"{a}" for a, b in u["runs"][:6])
+        more = ", ..." if len(u["runs"]) > 6 else ""
+        parts.append(f"{name} {u['unusable']} of {u['frames']} ({runs}{more})")
+    return "  unusable frames (a grip marker or the wrist lost; interpolated over): " + "; ".join(parts)
 
 
 def _orientation_against_truth(learned, dirs: Sequence[Path]) -> dict | None:

@@ -260,3 +260,38 @@ def test_bad_filter_input_changes_nothing():
     with pytest.raises(PrvdError, match="P_position must be"):
         f.initialize(CENTRE, P_position=np.eye(2))
     np.testing.assert_array_equal(f.state, x)
+
+
+def test_per_view_covariance_weighs_the_views():
+    # The isotropic default is the covariance σ² I given explicitly.
+    cams, f, p = _tracking_filter()
+    pixels = _project(cams, p) + np.array([[1.0, -0.5], [-0.4, 0.8]])  # a few σ off the prediction
+    cams, f_default, _ = _tracking_filter()
+    cams, f_given, _ = _tracking_filter()
+    f_default.update(pixels)
+    f_given.update(pixels, np.stack([np.eye(2) * SIGMA_PX**2] * 2))
+    np.testing.assert_allclose(f_given.state, f_default.state, atol=1e-12)
+    # A view known a million times worse counts as good as absent: the update equals the one
+    # without it to about the ratio of the variances (1e-6) of the step.
+    cams, f_vague, _ = _tracking_filter()
+    cams, f_one, _ = _tracking_filter()
+    step = f_one.state.copy()
+    f_vague.update(pixels, np.stack([np.eye(2) * SIGMA_PX**2, np.eye(2) * 1e6 * SIGMA_PX**2]))
+    one = pixels.copy()
+    one[1] = np.nan
+    f_one.update(one)
+    step = np.abs(f_one.state - step).max()
+    assert step > 1e-4
+    np.testing.assert_allclose(f_vague.state, f_one.state, atol=1e-4 * step)
+    # A covariance elongated along u in the left view: that view's u is trusted less, so the
+    # innovation along u counts less than the same innovation along v.
+    cams, f_gate, _ = _tracking_filter()
+    cov = np.stack([np.diag([25.0, SIGMA_PX**2]), np.eye(2) * SIGMA_PX**2])
+    du, dv = _project(cams, p), _project(cams, p)
+    du[0, 0] += 3.0
+    dv[0, 1] += 3.0
+    assert f_gate.innovation_distance(du, cov) < 0.5 * f_gate.innovation_distance(dv, cov)
+    with pytest.raises(PrvdError, match="positive definite"):
+        f_gate.update(pixels, np.stack([np.zeros((2, 2)), np.eye(2)]))
+    with pytest.raises(PrvdError, match=r"shape \(2, 2, 2\)"):
+        f_gate.update(pixels, np.eye(2))

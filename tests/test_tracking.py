@@ -11,8 +11,9 @@ from prvd.cli import main
 from prvd.demo import DemoReader, frame_name
 from prvd.errors import CalibrationError, DatasetError
 from prvd.sim import StereoRigSpec, generate_demo
-from prvd.tracks import LOST, MEASURED_BOTH, MEASURED_ONE, PREDICTED, Tracks
+from prvd.tracks import MEASURED_ONE, PREDICTED, Tracks
 from prvd.vision import TrackerConfig, oracle_floor, track_demo, track_error
+from prvd.vision.tracker import UnknownMarkerColour
 
 GLOVE_RGB = (41, 41, 43)  # the glove's charcoal, as rendered in shade
 
@@ -141,7 +142,9 @@ def test_bad_input(demo_set, tmp_path, capsys):
         track_demo(d)
 
 
-def test_marker_never_visible_is_lost(demo_set, tmp_path):
+def test_marker_never_shown_is_refused(demo_set, tmp_path):
+    # A marker hidden in every frame is indistinguishable from a colour no marker on the glove
+    # has: the tracker refuses it by name rather than write tracks of a marker never seen.
     demo = _copy(demo_set[2], tmp_path / "no_ring")
     m = demo.markers.index("ring")
 
@@ -150,11 +153,8 @@ def test_marker_never_visible_is_lost(demo_set, tmp_path):
         rgb[mask.astype(bool)] = GLOVE_RGB
 
     _paint(demo, range(demo.n_frames), hide)
-    tracks = track_demo(demo)
-    assert (tracks.status[:, m] == LOST).all()
-    assert np.isnan(tracks.position[:, m]).all()
-    others = [i for i in range(len(demo.markers)) if i != m]
-    assert (tracks.status[:, others] == MEASURED_BOTH).mean() > 0.9
+    with pytest.raises(UnknownMarkerColour, match=r"marker 'ring' has rgb \[31, 191, 56\]"):
+        track_demo(demo)
 
 
 def test_lens_distortion_through_rig_json(demo_set, tmp_path):

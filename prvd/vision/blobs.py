@@ -53,12 +53,14 @@ class Blob:
         area: Number of pixels.
         bbox: (x0, y0, x1, y1) bounding box in full-image pixels, end exclusive.
         mean_rgb: (3,) mean colour of the blob's pixels, when the image was given.
+        mask: (y1 - y0, x1 - x0) bool: the blob's own pixels within its bounding box.
     """
 
     centroid: np.ndarray
     area: int
     bbox: tuple[int, int, int, int]
     mean_rgb: np.ndarray | None = None
+    mask: np.ndarray | None = None
 
     def touches(self, window: Window, image_size: tuple[int, int] | None = None) -> bool:
         """Whether the blob reaches an edge of the window (it may be cut off there).
@@ -106,6 +108,7 @@ def find_blobs(
             area=area,
             bbox=(x + x_off, y + y_off, x + w + x_off, y + h + y_off),
             mean_rgb=None if means is None else means[i],
+            mask=labels[y : y + h, x : x + w] == i,
         ))
     blobs.sort(key=lambda b: -b.area)
     return blobs

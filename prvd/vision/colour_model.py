@@ -8,6 +8,17 @@ rest. The fitted classifier is then tabulated on a 64³ grid of RGB bins (4 leve
 classifying a window or a whole frame is one table lookup a pixel, at the same cost for
 every method. The table is filled lazily: a bin is classified the first time a pixel falls
 in it.
+
+A marker's colour may be absent from the images the model is fitted on (the marker is out
+of view, or markers.json gives a colour that no marker on the glove has). Its cluster then
+settles on whatever colour lies nearest, a block or the shade of another marker. So each
+cluster seeded at a marker colour belongs to the marker whose nominal colour is nearest its
+fitted centre, if within ``NEAR_NOMINAL`` (a marker may own several: its own, and the seed
+of an absent marker that settled on its brighter side); a background cluster belongs to no
+marker. A marker is *present* if it owns a cluster and at least ``MIN_PRESENT_PIXELS``
+pixels fall in its clusters; an absent marker gets no pixels at all.
+:meth:`MarkerColourModel.candidates` counts the pixels of a later frame near an absent
+marker's colour, so that a tracker can fit again once the marker shows up.
 """
 
 from __future__ import annotations
@@ -29,6 +40,9 @@ MAX_BACKGROUND = 12000
 # taken as that marker: it keeps a broad cluster (shaded sides of a marker pull its covariance
 # towards dark) from claiming dark, dull surfaces.
 PIXEL_GATE = 100.0
+# Fewest pixels (both fitted views together) that make a marker's cluster a marker: the image
+# of a 10 mm marker 2 m from a 640x480 camera with a 48 deg field of view is ~16 px.
+MIN_PRESENT_PIXELS = 12
 
 
 UNKNOWN = -1  # a table bin not classified yet
@@ -47,6 +61,10 @@ class MarkerColourModel:
         marker_table: (64³,) uint8 marker label (1-based, 0 for none) of every bin: the
             bin's cluster is the marker's and the bin lies within ``PIXEL_GATE`` of its
             centre.
+        present: (M,) bool: whether each marker's colour was found (module docstring); an
+            absent marker has no bins.
+        nominal: (M, 3) nominal colours of the markers in [RGB units].
+        cluster_owner: (c,) the marker (0-based) owning each cluster, -1 for none.
     """
 
     method: str
@@ -54,6 +72,9 @@ class MarkerColourModel:
     marker_clusters: list[int]
     table: np.ndarray
     marker_table: np.ndarray
+    present: np.ndarray
+    nominal: np.ndarray
+    cluster_owner: np.ndarray
 
     @classmethod
     def fit(
@@ -98,19 +119,47 @@ class MarkerColourModel:
         clusterer = (clusterer_factory(c, seed=seed, **kwargs) if clusterer_factory
                      else make_clusterer(method, n_clusters=c, seed=seed, **kwargs))
         clusterer.fit(sample, init_centers=np.concatenate([nominal, background]))
-        # The cluster seeded at a marker's colour is that marker's, unless it wandered off:
-        # then take the free cluster whose centre is nearest the nominal colour.
         centres = np.asarray(clusterer.centers_)
+        M = len(nominal)
+        # The owner of each marker-seeded cluster: the marker of the nominal colour nearest
+        # its centre, within NEAR_NOMINAL (module docstring).
+        owner = np.full(c, -1)
+        for j in range(M):
+            gaps = np.linalg.norm(nominal - centres[j], axis=1)
+            if gaps.min() <= NEAR_NOMINAL:
+                owner[j] = int(np.argmin(gaps))
+        # Each marker's main cluster: its own seed if it kept it, else its owned cluster
+        # nearest its colour, else (absent) the free cluster nearest its colour.
         marker_clusters: list[int] = []
         for k, rgb in enumerate(nominal):
-            order = [int(c) for c in np.argsort(np.linalg.norm(centres - rgb, axis=1))]
-            if order[0] == k and k not in marker_clusters:
+            order = [int(j) for j in np.argsort(np.linalg.norm(centres - rgb, axis=1))]
+            owned = [j for j in order if owner[j] == k]
+            if owner[k] == k:
                 marker_clusters.append(k)
+            elif owned:
+                marker_clusters.append(owned[0])
             else:
-                marker_clusters.append(next(c for c in order if c not in marker_clusters))
+                marker_clusters.append(next(j for j in order if j not in marker_clusters))
         table = np.full(64**3, UNKNOWN, dtype=np.int16)
         marker_table = np.zeros(64**3, dtype=np.uint8)
-        return cls(method, clusterer, marker_clusters, table, marker_table)
+        model = cls(method, clusterer, marker_clusters, table, marker_table,
+                    np.array([(owner == k).any() for k in range(M)]), nominal.astype(float), owner)
+        counts = np.bincount(np.concatenate([model.marker_labels(np.asarray(im)).ravel() for im in images]),
+                             minlength=M + 1)
+        model.present &= counts[1:] >= MIN_PRESENT_PIXELS
+        model.marker_table[np.isin(model.marker_table, np.flatnonzero(~model.present) + 1)] = 0
+        return model
+
+    def candidates(self, image: np.ndarray, step: int = 4) -> np.ndarray:
+        """(M,) pixels of ``image``, every ``step``-th row and column, within ``NEAR_NOMINAL``
+        of each marker's nominal colour and nearer it than any other marker's: a cheap look
+        for an absent marker's colour. Cost: ~2 ms for a 640x480 frame at step 4."""
+        pixels = np.asarray(image)[::step, ::step].reshape(-1, 3).astype(np.float32)
+        nominal = self.nominal.astype(np.float32)
+        d2 = np.stack([((pixels - rgb) ** 2).sum(axis=1) for rgb in nominal])  # (M, n)
+        nearest = np.argmin(d2, axis=0)
+        near = d2[nearest, np.arange(len(pixels))] < NEAR_NOMINAL**2
+        return np.bincount(nearest[near], minlength=len(nominal))
 
     def _bins(self, image: np.ndarray) -> np.ndarray:
         """Flat table index of every pixel, classifying the bins not seen before."""
@@ -122,9 +171,11 @@ class MarkerColourModel:
             rgb = np.stack([unknown >> 12, (unknown >> 6) & 63, unknown & 63], axis=1) * BIN + (BIN - 1) / 2.0
             labels = np.asarray(self.clusterer.predict(rgb), dtype=np.int16)
             self.table[unknown] = labels
-            for i, c in enumerate(self.marker_clusters, start=1):
-                near = np.linalg.norm(rgb - centres[c], axis=1) <= PIXEL_GATE
-                self.marker_table[unknown[(labels == c) & near]] = i
+            owner = self.cluster_owner[labels]
+            near = np.linalg.norm(rgb - centres[labels], axis=1) <= PIXEL_GATE
+            mine = (owner >= 0) & near
+            mine[mine] = self.present[owner[mine]]
+            self.marker_table[unknown[mine]] = owner[mine] + 1
         return idx
 
     def labels(self, image: np.ndarray) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""Scoring tracks against ground truth, and the oracle floor of the truth masks."""
+"""Scoring tracks against ground truth: 3-D error, the oracle floor of the truth masks, and the
+truth report (coverage, false two-view measurements) of the tracking benchmark."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..demo import DemoReader
-from ..tracks import MEASURED_ONE, Tracks
+from ..tracks import MEASURED_BOTH, MEASURED_ONE, Tracks
 from .triangulation import triangulate
 
 
@@ -74,3 +75,89 @@ def oracle_floor(demo: DemoReader) -> TrackError:
                 estimate[k, m] = triangulate(cams, np.array(pix))
     ok = np.isfinite(estimate[..., 0])
     return _score(estimate, truth["markers"], ok)
+
+
+# A marker counts as in view for coverage when both views show at least this fraction of its
+# image (the issue's definition: a half-hidden marker can be measured, a mostly hidden one
+# need not be).
+COVERAGE_FRACTION = 0.5
+
+
+@dataclass(frozen=True)
+class TruthReport:
+    """How tracks compare with a synthetic demo's truth.
+
+    Attributes:
+        error: 3-D error over the measured samples (status 0 or 1).
+        oracle: The oracle floor (:func:`oracle_floor`).
+        coverage: Fraction of the samples where both views show at least half of the
+            marker (``truth.npz``'s ``visible_fraction``) that were measured in both views.
+        in_view: Number of such samples.
+        false_two_view: Samples reported measured in both views (status 0) where the truth
+            says a view does not show the marker at all (``visible`` false).
+        per_marker: Per marker name: (coverage, false two-view, RMS [mm], max [mm]).
+    """
+
+    error: TrackError
+    oracle: TrackError
+    coverage: float
+    in_view: int
+    false_two_view: int
+    per_marker: dict[str, tuple[float, int, float, float]]
+
+    @property
+    def oracle_ratio(self) -> float:
+        """3-D RMS error over the oracle floor's."""
+        return self.error.rms_mm / self.oracle.rms_mm if self.oracle.rms_mm > 0 else float("nan")
+
+    def to_json(self) -> dict:
+        return {
+            "rms_mm": self.error.rms_mm, "max_mm": self.error.max_mm, "measured_samples": self.error.n,
+            "oracle_rms_mm": self.oracle.rms_mm, "oracle_ratio": self.oracle_ratio,
+            "coverage": self.coverage, "in_view_samples": self.in_view,
+            "false_two_view": self.false_two_view,
+            "per_marker": {name: {"coverage": c, "false_two_view": f, "rms_mm": r, "max_mm": x}
+                           for name, (c, f, r, x) in self.per_marker.items()},
+        }
+
+    def format(self) -> str:
+        """The report as a table a person reads."""
+        lines = [f"  {'marker':8s} {'coverage':>8s} {'false 2-view':>12s} {'RMS mm':>7s} {'max mm':>7s}"]
+        for name, (c, f, r, x) in self.per_marker.items():
+            lines.append(f"  {name:8s} {c:8.3f} {f:12d} {r:7.2f} {x:7.2f}")
+        lines.append(f"  {'all':8s} {self.coverage:8.3f} {self.false_two_view:12d} {self.error.rms_mm:7.2f} "
+                     f"{self.error.max_mm:7.2f}   (oracle floor RMS {self.oracle.rms_mm:.2f} mm, "
+                     f"ratio {self.oracle_ratio:.2f})")
+        return "\n".join(lines)
+
+
+def truth_report(tracks: Tracks, demo: DemoReader, cameras: tuple[int, int] = (0, 1)) -> TruthReport:
+    """Scores tracks of a synthetic demo against its truth (see :class:`TruthReport`).
+
+    Args:
+        tracks: Tracks of the demo.
+        demo: The demo (with ``truth.npz`` and masks).
+        cameras: Indices into the demo's cameras of the stereo pair the tracks came from.
+    """
+    truth = demo.truth()
+    F = len(tracks.time)
+    pair = list(cameras)
+    visible = truth["visible"][:F][:, pair]  # (F, 2, M)
+    fraction = truth.get("visible_fraction", visible.astype(float))[:F][:, pair]
+    in_view = (fraction >= COVERAGE_FRACTION).all(axis=1)  # (F, M)
+    both = tracks.status == MEASURED_BOTH
+    false = both & ~visible.all(axis=1)
+    err = track_error(tracks, truth)
+    per_marker = {}
+    measured = tracks.status <= MEASURED_ONE
+    dist = 1e3 * np.linalg.norm(tracks.position - truth["markers"][:F], axis=-1)
+    for m, name in enumerate(tracks.marker_names):
+        d = dist[measured[:, m], m]
+        per_marker[str(name)] = (
+            float(both[in_view[:, m], m].mean()) if in_view[:, m].any() else float("nan"),
+            int(false[:, m].sum()),
+            float(np.sqrt(np.mean(d**2))) if d.size else float("nan"),
+            float(d.max()) if d.size else float("nan"),
+        )
+    coverage = float(both[in_view].mean()) if in_view.any() else float("nan")
+    return TruthReport(err, oracle_floor(demo), coverage, int(in_view.sum()), int(false.sum()), per_marker)

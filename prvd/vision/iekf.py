@@ -249,6 +249,23 @@ class StereoIEKF:
             h[2 * i : 2 * i + 2], H[2 * i : 2 * i + 2, :3] = hit
         return h, H
 
+    def _noise(self, views: np.ndarray, covariances: np.ndarray | None) -> np.ndarray:
+        """Measurement covariance R (2m, 2m) in [px²] of the ``views``: block-diagonal."""
+        if covariances is None:
+            return np.eye(2 * len(views)) * self.pixel_sigma**2
+        covariances = np.asarray(covariances, dtype=float)
+        if covariances.shape != (len(self.cameras), 2, 2):
+            raise PrvdError(f"pixel covariances must have shape ({len(self.cameras)}, 2, 2), one per "
+                            f"camera, got {covariances.shape}")
+        R = np.zeros((2 * len(views), 2 * len(views)))
+        for i, c in enumerate(views):
+            block = covariances[c]
+            if not (np.all(np.isfinite(block)) and block[0, 0] > 0 and np.linalg.det(block) > 0):
+                raise PrvdError(f"pixel covariance of camera {c} must be positive definite, got "
+                                f"{block.tolist()}")
+            R[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] = block
+        return R
+
     def _views(self, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pixels = np.asarray(pixels, dtype=float)
         if pixels.shape != (len(self.cameras), 2):
@@ -261,7 +278,7 @@ class StereoIEKF:
         in_front = np.array([cam.to_camera(x[:3])[2] > 0 for cam in self.cameras])
         return pixels, np.flatnonzero(finite & in_front)
 
-    def innovation_distance(self, pixels: np.ndarray) -> float:
+    def innovation_distance(self, pixels: np.ndarray, covariances: np.ndarray | None = None) -> float:
         """Mahalanobis distance of a measurement from the current (predicted) state.
 
         For gating and association: its square is χ² with 2 × (finite views) degrees of
@@ -269,6 +286,8 @@ class StereoIEKF:
 
         Args:
             pixels: (C, 2) candidate pixels in [px]; NaN rows for views without one.
+            covariances: (C, 2, 2) measurement covariance of each view in [px²]; the
+                isotropic ``pixel_sigma``² for every view when None.
 
         Returns:
             sqrt(νᵀ S⁻¹ ν) (unitless), with ν = z − h(x) and S = H P Hᵀ + R; NaN if no
@@ -280,7 +299,7 @@ class StereoIEKF:
         x, P = self._require()
         h, H = self._measurement(x[:3], views)
         nu = pixels[views].ravel() - h
-        S = H @ P @ H.T + np.eye(len(nu)) * self.pixel_sigma**2
+        S = H @ P @ H.T + self._noise(views, covariances)
         return float(math.sqrt(nu @ np.linalg.solve(S, nu)))
 
     def predicted_pixels(self) -> tuple[np.ndarray, np.ndarray]:
@@ -297,7 +316,7 @@ class StereoIEKF:
         cov = J @ P[:3, :3] @ np.swapaxes(J, 1, 2) + np.eye(2) * self.pixel_sigma**2
         return uv, cov
 
-    def update(self, pixels: np.ndarray) -> UpdateResult:
+    def update(self, pixels: np.ndarray, covariances: np.ndarray | None = None) -> UpdateResult:
         """Corrects the state with the pixels measured in this frame.
 
         Iterates the Gauss–Newton form of the IEKF (Bell & Cathey 1993):
@@ -309,13 +328,17 @@ class StereoIEKF:
         Args:
             pixels: (C, 2) measured pixels in [px]; NaN rows for views without a
                 measurement. Only the finite views are used.
+            covariances: (C, 2, 2) measurement covariance R of each view in [px²] (a partly
+                hidden marker's centre is known less well than a whole one's); the isotropic
+                ``pixel_sigma``² for every view when None.
 
         Returns:
             The :class:`UpdateResult`. With no finite view nothing changes and
             ``measured`` is False.
 
         Raises:
-            PrvdError: The filter is not initialised or ``pixels`` is not (C, 2).
+            PrvdError: The filter is not initialised, ``pixels`` is not (C, 2) or a
+                covariance is not (C, 2, 2) positive definite.
         """
         pixels, views = self._views(pixels)
         C = len(self.cameras)
@@ -323,7 +346,7 @@ class StereoIEKF:
             return UpdateResult(False, 0, math.nan, np.full((C, 2), np.nan))
         x_pred, P = self._require()
         z = pixels[views].ravel()
-        R = np.eye(len(z)) * self.pixel_sigma**2
+        R = self._noise(views, covariances)
         x_i = x_pred
         mahalanobis = math.nan
         done = 0

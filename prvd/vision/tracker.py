@@ -3,15 +3,33 @@
 Initialisation (Steps I–III): the first stereo pair is segmented whole with the fitted
 colour model; each marker's blobs are paired across the views by colour (the marker's own
 cluster) and placement (the pair must triangulate consistently, in front of both cameras and
-near the hand), and an iterated EKF per marker starts at the triangulated point.
+near the hand), and both blobs must be whole images of the marker sphere at the depth the
+pair gives (:mod:`prvd.vision.measurement`) or show at least a third of its outline. An iterated EKF
+per marker starts at the triangulated point.
 
 Tracking (Steps IV–IX): each filter predicts the marker's 3-D position; a window is cropped
-in both views around the predicted pixels, sized from the predicted pixel covariance; only
-the windows are segmented. Blobs are gated by their Mahalanobis distance to the prediction;
-several candidates are resolved by path coherence (Sethi & Jain's deviation, in 3-D); the
-chosen pixels update the IEKF through the rig's full projection model. No blob means an
-occlusion: the prediction is kept (status 2) until the position uncertainty grows past a
-bound, then the marker is lost (status 3) and searched for in the whole frame each frame.
+in both views around the predicted image of the marker, sized from the predicted pixel
+covariance and the marker's predicted image radius; only the windows are segmented. Each
+blob is measured against the predicted image of the sphere: a whole blob by its centroid, a
+partly hidden one by the circle fitted to its visible outline, with a covariance that says
+how well that arc fixes the centre; a blob too small, too large or not round is no
+measurement. Measurements are gated by their Mahalanobis distance to the prediction (the
+blob's covariance included), a stereo pair jointly as well; several candidates are resolved
+by path coherence (Sethi & Jain's deviation, in 3-D); the chosen pixels update the IEKF
+through the rig's full projection model with their covariances. A view whose window lies
+outside the image measures nothing, so a marker outside an image is at most measured in the
+other view, and one outside both is predicted or lost, never measured. No measurement means
+an occlusion: the prediction is kept (status 2) until the position uncertainty grows past a
+bound, then the marker is lost (status 3) and searched for in the whole frame.
+
+Colours: a marker whose colour the first frames do not show (the marker is out of view, or
+markers.json names a colour no marker on the glove has) is *absent* from the colour model
+(:mod:`prvd.vision.colour_model`) and is not searched for; every ``probe_interval`` frames
+the tracker looks for pixels of its colour and fits the colour model again once they
+appear. A marker whose colour no frame of the demo showed is refused at the end
+(:class:`UnknownMarkerColour`): tracks of a marker that was never there would be silence
+dressed as data.
+
 Step X (each demonstration) is :func:`track_demo` called per demo dir.
 """
 
@@ -29,14 +47,36 @@ from ..rig import Camera
 from ..tracks import LOST, MEASURED_BOTH, MEASURED_ONE, PREDICTED, Tracks
 from .blobs import Blob, Window, find_blobs
 from .coherence import deviation
-from .colour_model import MarkerColourModel
+from .colour_model import NEAR_NOMINAL, MarkerColourModel
+from .frame_report import FrameReport, MarkerView, nothing_seen
 from .iekf import StereoIEKF
+from .measurement import BlobMeasurement, blob_fill, measure_blob
+from .sphere_image import SphereImage, sphere_image
 from .triangulation import triangulate
 
 # chi² quantiles at 99.9 %: gates of one view's blob (2 dof) and of a stereo pair (4 dof)
-# against the prediction.
+# against the prediction, and of a stereo pair's own consistency (4 pixels - 3 coordinates).
 GATE_2DOF = 13.8
 GATE_4DOF = 18.5
+GATE_PAIR = 10.8
+# Unmodelled error of a stereo pair's consistency check [px]: calibration, motion blur and
+# the views' different rasterisation; added to each view's measurement covariance there.
+PAIR_SIGMA = 1.0
+# A marker's fill ratio κ (segmented over predicted area of a whole marker) stays in this
+# range; shading can darken a sphere's rim out of its cluster, but no marker loses half.
+KAPPA_RANGE = (0.5, 1.3)
+KAPPA_RATE = 0.1  # weight of a new whole blob's fill in the running κ
+WHOLE_ARC_DEG = 330.0  # a blob showing this much of its outline [deg] shows the whole marker
+# Fewest pixels of an absent marker's colour (at the probe's 1-in-16 sampling) that make the
+# tracker fit its colour model again: ~64 pixels, well under a marker's image.
+PROBE_PIXELS = 4
+MAX_PROBE_BACKOFF = 16  # a refit that finds nothing doubles the probe interval, up to this
+# A track starts (or restarts) only from blobs showing at least a third of their outline [deg].
+START_ARC_DEG = 120.0
+
+
+class UnknownMarkerColour(DatasetError):
+    """A marker of markers.json whose colour no frame of the demo shows."""
 
 
 @dataclass(frozen=True)
@@ -49,7 +89,7 @@ class TrackerConfig:
         order: Order m of the HOS expansion.
         model: Motion model of the IEKF: "cv" (constant velocity) or "ca" (acceleration).
         accel_sigma: Process noise of the motion model: white acceleration in [m/s²].
-        pixel_sigma: Measurement noise in [px].
+        pixel_sigma: Measurement noise of a whole blob's centroid in [px].
         iterations: Most IEKF iterations per update.
         tol: IEKF convergence: the iterations stop once a step moves the state less [m].
         window_sigmas: Window half-size in predicted pixel standard deviations.
@@ -58,13 +98,13 @@ class TrackerConfig:
         max_position_sigma: An unseen marker whose position std exceeds this [m] is lost,
             unless other markers carry it; one seen in a single view, at 2.5 times this.
         max_occluded: Frames a marker carried by the others may stay unseen before it is lost.
-        max_reprojection: Largest reprojection error [px] of a consistent stereo pair.
+        max_reprojection: Largest reprojection error [px] of a stereo pair found by search.
         hand_radius: Markers found by a full-frame search must lie this close [m] to the
             other markers' centre (placement on the hand).
         neighbour_radius: ... and this close [m] to the nearest tracked marker.
         min_area: Smallest blob in [px].
-        max_colour_distance: Largest distance [RGB units] of a blob's mean colour from its
-            marker's cluster centre.
+        probe_interval: Frames between looks for the colour of a marker absent from the
+            colour model.
         full_frame: Segment the whole frame every frame instead of windows (for comparison).
     """
 
@@ -83,9 +123,11 @@ class TrackerConfig:
     max_occluded: int = 60
     max_reprojection: float = 3.0
     hand_radius: float = 0.3
-    neighbour_radius: float = 0.13
+    # The glove's wrist marker lies up to 0.17 m from its nearest fingertip marker (measured
+    # on the generator's scripted demonstrations, every task).
+    neighbour_radius: float = 0.2
     min_area: int = 3
-    max_colour_distance: float = 70.0
+    probe_interval: int = 5
     full_frame: bool = False
 
 
@@ -108,15 +150,25 @@ def _stereo_frames(demo: DemoReader, cams: list[str]) -> Iterator[list[np.ndarra
 class _MarkerTrack:
     """Per-marker state: its filter, its recent estimates, misses."""
 
-    def __init__(self):
+    def __init__(self, n_views: int):
         self.filter: StereoIEKF | None = None
         self.history: list[np.ndarray] = []
         self.just_started = False
         self.unseen = 0  # consecutive frames without a measurement
         self.carried = False
+        self.kappa = np.ones(n_views)  # fill ratio κ of a whole blob, per view
 
     def recent(self) -> list[np.ndarray]:
         return self.history[-2:]
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    """A measurement of one view: projected-centre pixel, covariance, and what made it."""
+
+    pixel: np.ndarray
+    covariance: np.ndarray
+    measurement: BlobMeasurement
 
 
 class StereoTracker:
@@ -127,30 +179,63 @@ class StereoTracker:
         markers: Marker set (names, colours, radii).
         fps: Frame rate in [Hz].
         config: Tracker settings.
+        record: Keep a :class:`FrameReport` of every step in ``report`` (for overlays).
+
+    Attributes:
+        report: The last step's :class:`FrameReport` (when ``record``).
+        colour_found: (M,) whether each marker's colour was present in a colour model fit.
     """
 
-    def __init__(self, cameras: list[Camera], markers, fps: float, config: TrackerConfig | None = None):
+    def __init__(self, cameras: list[Camera], markers, fps: float, config: TrackerConfig | None = None,
+                 record: bool = False):
         self.cameras = cameras
         self.markers = markers
         self.dt = 1.0 / fps
         self.config = config or TrackerConfig()
+        self.record = record
+        self.report: FrameReport | None = None
         self.model: MarkerColourModel | None = None
-        self.tracks = [_MarkerTrack() for _ in markers]
+        self.tracks = [_MarkerTrack(len(cameras)) for _ in markers]
+        self.colour_found = np.zeros(len(markers), bool)
+        self.first_fit: MarkerColourModel | None = None
         self._image_size = (cameras[0].width, cameras[0].height)
         self._frame_labels: list[np.ndarray] | None = None
+        self._next_probe = 0
+        self._probe_backoff = 1
+        self._views: list[list[MarkerView]] = []
 
     # Helpers.
-    def _radius_px(self, m: int, p: np.ndarray | None) -> float:
-        cam = self.cameras[0]
-        if p is None:
-            return 8.0
-        z = max(float(cam.to_camera(p)[2]), 0.05)
-        return float(cam.K[0, 0] * self.markers.markers[m].radius / z)
+    def _radius(self, m: int) -> float:
+        return float(self.markers.markers[m].radius)
+
+    def _images(self, m: int, p: np.ndarray) -> list[SphereImage | None]:
+        return [sphere_image(cam, p, self._radius(m)) for cam in self.cameras]
+
+    def _fit_colours(self, frames: list[np.ndarray]) -> None:
+        c = self.config
+        extra = {"order": c.order} if c.method == "hos" else {}
+        self.model = MarkerColourModel.fit(frames, self.markers, method=c.method,
+                                           n_background=c.n_background, **extra)
+        self.first_fit = self.first_fit or self.model
+        self.colour_found |= self.model.present
+
+    def _probe(self, k: int, frames: list[np.ndarray]) -> None:
+        """Fits the colour model again once an absent marker's colour shows up."""
+        if self.model.present.all() or k < self._next_probe:
+            return
+        absent = ~self.model.present
+        seen = any((self.model.candidates(f)[absent] >= PROBE_PIXELS).any() for f in frames)
+        if seen:
+            before = self.model.present.copy()
+            self._fit_colours(frames)
+            gained = (self.model.present & ~before).any()
+            self._probe_backoff = 1 if gained else min(2 * self._probe_backoff, MAX_PROBE_BACKOFF)
+        self._next_probe = k + self.config.probe_interval * self._probe_backoff
 
     def _blobs(self, frames, m: int, windows: list[Window]) -> list[list[Blob]]:
         out = []
         for v, (frame, window) in enumerate(zip(frames, windows)):
-            if window.empty:
+            if window is None or window.empty:
                 out.append([])
                 continue
             crop = window.crop(frame)
@@ -158,186 +243,221 @@ class StereoTracker:
                 labels = window.crop(self._frame_labels[v])
             else:
                 labels = self.model.marker_labels(crop)
-            blobs = find_blobs(labels == m + 1, window, self.config.min_area, crop)
-            # By colour: a blob's mean colour must be near its marker's cluster, which keeps
-            # out scattered neighbours of a broad cluster (shaded objects, compression bleed).
-            centre = self.model.marker_centre(m)
-            out.append([b for b in blobs
-                        if np.linalg.norm(b.mean_rgb - centre) <= self.config.max_colour_distance])
+            # Scattered neighbours of a broad cluster (shaded objects, compression bleed) are
+            # no round blob of the marker's size: the measurement rejects them.
+            out.append(find_blobs(labels == m + 1, window, self.config.min_area))
         return out
 
-    def _pair_score(self, m: int, pixels: np.ndarray) -> tuple[float, np.ndarray | None]:
-        """(reprojection error [px], 3-D point) of a stereo pixel pair."""
+    def _pair_consistent(self, pixels: np.ndarray, covariances: np.ndarray) -> np.ndarray | None:
+        """The 3-D point of a stereo pair of measurements if they agree (χ² of the
+        reprojection residuals against their covariances), else None."""
         p = triangulate(self.cameras, pixels)
-        if not np.all(np.isfinite(p)):
-            return np.inf, None
-        if any(cam.to_camera(p)[2] <= 0.05 for cam in self.cameras):
-            return np.inf, None
-        reproj = max(float(np.linalg.norm(cam.project(p) - px)) for cam, px in zip(self.cameras, pixels))
-        return reproj, p
+        if not np.all(np.isfinite(p)) or any(cam.to_camera(p)[2] <= 0.05 for cam in self.cameras):
+            return None
+        chi2 = 0.0
+        for cam, px, cov in zip(self.cameras, pixels, covariances):
+            r = cam.project(p) - px
+            chi2 += float(r @ np.linalg.solve(cov + np.eye(2) * PAIR_SIGMA**2, r))
+        return p if chi2 <= GATE_PAIR else None
 
-    def _start(self, m: int, p: np.ndarray) -> None:
+    def _start(self, m: int, p: np.ndarray, kappa: np.ndarray) -> None:
         c = self.config
         f = StereoIEKF(self.cameras, self.dt, model=c.model, accel_sigma=c.accel_sigma,
                        pixel_sigma=c.pixel_sigma, iterations=c.iterations, tol=c.tol)
         f.initialize(p)
-        self.tracks[m].filter = f
-        self.tracks[m].history = [p]
+        track = self.tracks[m]
+        track.filter = f
+        track.history = [p]
+        track.kappa = kappa.copy()  # kept through losses: it belongs to the marker
 
-    def _candidates(self, frames, m: int, hand: np.ndarray | None) -> list[np.ndarray]:
-        """Full-frame search (Steps I–II): 3-D points of consistent stereo pairs of marker
-        ``m``'s blobs, best first (largest, then best reprojection)."""
+    def _candidates(self, frames, m: int, hand: np.ndarray | None) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Full-frame search (Steps I–II): (3-D point, fill ratios κ) of the stereo pairs of
+        marker ``m``'s blobs that are whole images of the marker at the depth they
+        triangulate to, placed on the hand; best first (largest, then best reprojection)."""
         h, w = frames[0].shape[:2]
         blobs = self._blobs(frames, m, [Window.full(w, h) for _ in frames])
         found = []
         for a, b in itertools.product(blobs[0][:6], blobs[1][:6]):
-            reproj, p = self._pair_score(m, np.stack([a.centroid, b.centroid]))
-            if p is None or reproj > self.config.max_reprojection:
+            pix = np.stack([a.centroid, b.centroid])
+            p = triangulate(self.cameras, pix)
+            if not np.all(np.isfinite(p)) or any(cam.to_camera(p)[2] <= 0.05 for cam in self.cameras):
+                continue
+            reproj = max(float(np.linalg.norm(cam.project(p) - px)) for cam, px in zip(self.cameras, pix))
+            if reproj > self.config.max_reprojection:
                 continue
             if hand is not None and len(hand):
                 gaps = np.linalg.norm(hand - p, axis=1)
                 if (np.linalg.norm(p - np.median(hand, axis=0)) > self.config.hand_radius
                         or gaps.min() > self.config.neighbour_radius):
                     continue
-            expected = np.pi * self._radius_px(m, p) ** 2
-            if not (0.15 * expected <= min(a.area, b.area) <= 3.0 * expected):
+            images = self._images(m, p)
+            if any(im is None for im in images):
                 continue
-            found.append(((-min(a.area, b.area), reproj), p))
-        found.sort(key=lambda kp: kp[0])
-        return [p for _, p in found]
+            # Whole markers at this depth (their fill is the marker's κ in the view), or blobs
+            # showing a third of the marker's outline.
+            meas, kappa = [], self.tracks[m].kappa.copy()
+            for v, (bl, im) in enumerate(zip((a, b), images)):
+                fill = float(np.clip(blob_fill(bl, im), *KAPPA_RANGE))
+                mm = measure_blob(bl, im, self._image_size, kappa=fill, pixel_sigma=self.config.pixel_sigma)
+                if mm is not None and mm.kind == "whole":
+                    kappa[v] = fill
+                else:
+                    mm = measure_blob(bl, im, self._image_size, kappa=float(kappa[v]),
+                                      pixel_sigma=self.config.pixel_sigma)
+                meas.append(mm)
+            if any(mm is None or mm.arc_deg < START_ARC_DEG for mm in meas):
+                continue
+            centres = np.stack([mm.centre - im.offset for mm, im in zip(meas, images)])
+            refined = triangulate(self.cameras, centres)
+            found.append(((-min(a.area, b.area), reproj), refined, kappa))
+        found.sort(key=lambda item: item[0])
+        return [(p, kappa) for _, p, kappa in found]
 
-    def _initial_points(self, frames) -> dict[int, np.ndarray]:
+    def _initial_points(self, frames) -> dict[int, tuple[np.ndarray, np.ndarray]]:
         """Marker placement when nothing is tracked yet: of every marker's candidates, the
         combination whose points lie closest together (all on one hand)."""
-        options = {m: self._candidates(frames, m, None)[:3] for m in range(len(self.markers))}
+        options = {m: self._candidates(frames, m, None)[:3] for m in range(len(self.markers))
+                   if self.model.present[m]}
         options = {m: c for m, c in options.items() if c}
         if not options:
             return {}
         keys = list(options)
         best, best_spread = None, np.inf
         for combo in itertools.product(*(options[m] for m in keys)):
-            pts = np.array(combo)
+            pts = np.array([p for p, _ in combo])
             spread = float(np.linalg.norm(pts - np.median(pts, axis=0), axis=1).sum())
             if spread < best_spread:
                 best, best_spread = combo, spread
-        centre = np.median(np.array(best), axis=0)
-        return {m: p for m, p in zip(keys, best)
-                if np.linalg.norm(p - centre) <= self.config.hand_radius}
+        centre = np.median(np.array([p for p, _ in best]), axis=0)
+        return {m: pk for m, pk in zip(keys, best)
+                if np.linalg.norm(pk[0] - centre) <= self.config.hand_radius}
 
     def _hand(self, exclude: int) -> np.ndarray | None:
         """(n, 3) positions of the other tracked markers, or None."""
         pts = [t.filter.position for i, t in enumerate(self.tracks) if i != exclude and t.filter]
         return np.array(pts) if pts else None
 
-    def _windows(self, m: int, pred_px: np.ndarray, pred_cov: np.ndarray, p: np.ndarray) -> list[Window]:
+    def _windows(self, images: list[SphereImage | None], pred_cov: np.ndarray) -> list[Window | None]:
         c = self.config
-        r = self._radius_px(m, p)
-        out = []
-        for cam, px, cov in zip(self.cameras, pred_px, pred_cov):
+        out: list[Window | None] = []
+        for cam, im, cov in zip(self.cameras, images, pred_cov):
             if c.full_frame:
                 out.append(Window.full(cam.width, cam.height))
                 continue
-            if not np.all(np.isfinite(px)):
-                out.append(Window(0, 0, 0, 0))
+            if im is None or not np.all(np.isfinite(cov)):
+                out.append(None)
                 continue
-            half = c.window_sigmas * np.sqrt(np.maximum(np.diag(cov), 0.0)) + r + c.min_window
-            half = np.minimum(half, c.max_window + r)
-            out.append(Window.around(px, half[0], half[1], cam.width, cam.height))
+            half = c.window_sigmas * np.sqrt(np.maximum(np.diag(cov), 0.0)) + im.extent() + c.min_window
+            half = np.minimum(half, c.max_window + im.extent())
+            window = Window.around(im.centre, half[0], half[1], cam.width, cam.height)
+            out.append(None if window.empty else window)
         return out
 
-    def _choose(
-        self, m: int, blobs: list[list[Blob]], windows: list[Window], pred_px, pred_cov
-    ) -> np.ndarray:
-        """Pixels (C, 2) to update with (NaN rows where a view has no acceptable blob)."""
+    def _measure(self, m: int, blobs: list[list[Blob]], windows, images) -> list[list[_Candidate]]:
+        """The blobs that measure the marker, view by view, as projected-centre candidates."""
         track = self.tracks[m]
-        r = self._radius_px(m, track.filter.position)
-        expected = np.pi * r**2
-        gated: list[list[Blob | None]] = []
-        for bl, px, cov, window in zip(blobs, pred_px, pred_cov, windows):
-            inv = np.linalg.inv(cov + np.eye(2) * 1e-9)
-            ok = []
-            for b in bl:
-                d = b.centroid - px
-                if float(d @ inv @ d) > GATE_2DOF:
-                    continue
-                # A marker is a compact blob of about its expected size, inside its window;
-                # a blob cut by the window (away from the image border) is part of something
+        out = []
+        for v, (bl, window, im) in enumerate(zip(blobs, windows, images)):
+            found = []
+            for b in bl[:6]:
+                # A blob cut by the window (away from the image border) is part of something
                 # larger of a similar colour.
-                sized = 0.25 * expected <= b.area <= 2.0 * expected + 10
-                if not sized or b.touches(window, self._image_size):
+                if im is None or b.touches(window, self._image_size):
                     continue
-                ok.append(b)
+                mm = measure_blob(b, im, self._image_size, kappa=float(track.kappa[v]),
+                                  pixel_sigma=self.config.pixel_sigma)
+                if mm is not None:
+                    found.append(_Candidate(mm.centre - im.offset, mm.covariance, mm))
+            out.append(found)
+        return out
+
+    def _choose(self, m: int, candidates: list[list[_Candidate]]) -> list[_Candidate | None]:
+        """The candidate each view updates with (None where none is acceptable)."""
+        track = self.tracks[m]
+        f = track.filter
+        pred_px, pred_cov = f.predicted_pixels()
+        C = len(self.cameras)
+        gated: list[list[_Candidate | None]] = []
+        for cands, px, cov in zip(candidates, pred_px, pred_cov):
+            ok = []
+            for cand in cands:
+                d = cand.pixel - px
+                S = cov + cand.covariance
+                if np.all(np.isfinite(d)) and float(d @ np.linalg.solve(S, d)) <= GATE_2DOF:
+                    ok.append(cand)
             gated.append(ok[:4] or [None])
-        if all(len(g) == 1 for g in gated):
-            # One candidate a view: no pairing to resolve, but the pair must agree with the
-            # prediction jointly; if it does not, keep the view that agrees best.
-            pix = np.stack([g[0].centroid if g[0] is not None else np.full(2, np.nan) for g in gated])
-            if np.isfinite(pix).all() and track.filter.innovation_distance(pix) ** 2 > GATE_4DOF:
-                singles = []
-                for v in range(len(pix)):
-                    one = np.full_like(pix, np.nan)
-                    one[v] = pix[v]
-                    singles.append((track.filter.innovation_distance(one), one))
-                best = min(singles, key=lambda dp: dp[0])
-                return best[1] if best[0] ** 2 <= GATE_2DOF else np.full_like(pix, np.nan)
-            return pix
+
+        def stack(choice) -> tuple[np.ndarray, np.ndarray]:
+            pix = np.full((C, 2), np.nan)
+            cov = np.stack([np.eye(2) * self.config.pixel_sigma**2] * C)
+            for v, cand in enumerate(choice):
+                if cand is not None:
+                    pix[v], cov[v] = cand.pixel, cand.covariance
+            return pix, cov
+
         options = []
-        for a, b in itertools.product(*gated):
-            pix = np.full((len(self.cameras), 2), np.nan)
-            if a is not None:
-                pix[0] = a.centroid
-            if b is not None:
-                pix[1] = b.centroid
-            if a is None and b is None:
+        for choice in itertools.product(*gated):
+            n = sum(c is not None for c in choice)
+            if n == 0:
                 continue
-            if a is not None and b is not None:
-                reproj, p = self._pair_score(m, pix)
-                if p is None or reproj > self.config.max_reprojection:
-                    continue
-                candidate = p
-            else:
-                candidate = None
-            options.append((pix, candidate))
+            pix, cov = stack(choice)
+            if f.innovation_distance(pix, cov) ** 2 > (GATE_4DOF if n >= 2 else GATE_2DOF):
+                continue
+            p = self._pair_consistent(pix, cov) if n >= 2 else None
+            if n >= 2 and p is None:
+                continue
+            options.append((choice, p))
         if not options:
-            return np.full((len(self.cameras), 2), np.nan)
+            return [None] * C
         both = [o for o in options if o[1] is not None]
         if both:
             options = both
         if len(options) == 1:
-            return options[0][0]
+            return list(options[0][0])
         # Several blobs: the path coherence of the candidate step decides (Step VII).
         recent = track.recent()
-        prediction = track.filter.position
+        prediction = f.position
 
         def score(option) -> float:
-            pix, p = option
+            choice, p = option
             if p is None:
-                return float(track.filter.innovation_distance(pix))
+                return float(f.innovation_distance(*stack(choice)))
             if len(recent) == 2:
                 return deviation(recent[0], recent[1], p) + float(np.linalg.norm(p - prediction))
             return float(np.linalg.norm(p - prediction))
 
-        return min(options, key=score)[0]
+        return list(min(options, key=score)[0])
+
+    def _learn_fill(self, m: int, chosen: list[_Candidate | None]) -> None:
+        """Updates the marker's fill ratio κ from blobs that show the whole outline (the
+        running mean of their fill)."""
+        track = self.tracks[m]
+        for v, cand in enumerate(chosen):
+            if cand is not None and cand.measurement.arc_deg >= WHOLE_ARC_DEG:
+                fill = cand.measurement.fill
+                track.kappa[v] = float(np.clip(track.kappa[v] + KAPPA_RATE * (fill - track.kappa[v]),
+                                               *KAPPA_RANGE))
 
     # The sequence.
     def step(self, k: int, frames: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Processes stereo frame ``k``: (positions (M, 3), status (M,), covariances (M, 3, 3))."""
-        M = len(self.markers)
+        M, C = len(self.markers), len(self.cameras)
         if self.model is None:
-            c = self.config
-            extra = {"order": c.order} if c.method == "hos" else {}
-            self.model = MarkerColourModel.fit(frames, self.markers, method=c.method,
-                                               n_background=c.n_background, **extra)
+            self._fit_colours(frames)
+            self._next_probe = self.config.probe_interval
+        else:
+            self._probe(k, frames)
         # Full-frame mode (and any frame needing a search) segments each view whole, once.
-        needs_search = any(t.filter is None for t in self.tracks)
+        needs_search = any(t.filter is None and self.model.present[m] for m, t in enumerate(self.tracks))
         self._frame_labels = ([self.model.marker_labels(f) for f in frames]
                               if self.config.full_frame or needs_search else None)
         position = np.full((M, 3), np.nan)
         status = np.full(M, LOST, np.uint8)
         covariance = np.full((M, 3, 3), np.nan)
+        self._views = [[nothing_seen() for _ in range(C)] for _ in range(M)]
         if all(t.filter is None for t in self.tracks):
-            for m, p in self._initial_points(frames).items():
-                self._start(m, p)
+            for m, (p, kappa) in self._initial_points(frames).items():
+                self._start(m, p, kappa)
                 self.tracks[m].just_started = True
         order = sorted(range(M), key=lambda i: self.tracks[i].filter is None)  # tracked first
         for m in order:
@@ -345,28 +465,44 @@ class StereoTracker:
             if track.just_started:
                 track.just_started = False
                 status[m] = MEASURED_BOTH
+                self._record_search(m)
             elif track.filter is None:
+                if not self.model.present[m]:
+                    continue
                 found = self._candidates(frames, m, self._hand(m))
                 if not found:
                     continue
-                p = found[0]
-                self._start(m, p)
+                self._start(m, *found[0])
                 status[m] = MEASURED_BOTH
+                self._record_search(m)
             else:
                 f = track.filter
                 f.predict()
                 pred_px, pred_cov = f.predicted_pixels()
-                windows = self._windows(m, pred_px, pred_cov, f.position)
+                images = self._images(m, f.position)
+                windows = self._windows(images, pred_cov)
                 blobs = self._blobs(frames, m, windows)
-                pixels = self._choose(m, blobs, windows, pred_px, pred_cov)
-                n_views = int(np.isfinite(pixels[:, 0]).sum())
+                chosen = self._choose(m, self._measure(m, blobs, windows, images))
+                n_views = sum(c is not None for c in chosen)
+                measured = np.full((C, 2), np.nan)
                 if n_views:
-                    f.update(pixels)
+                    pix = np.stack([c.pixel if c is not None else np.full(2, np.nan) for c in chosen])
+                    cov = np.stack([c.covariance if c is not None else np.eye(2) for c in chosen])
+                    f.update(pix, cov)
+                    measured = pix
                     status[m] = MEASURED_BOTH if n_views >= 2 else MEASURED_ONE
                     track.unseen = 0
+                    self._learn_fill(m, chosen)
                 else:
                     status[m] = PREDICTED
                     track.unseen += 1
+                if self.record:
+                    self._views[m] = [
+                        MarkerView(windows[v], pred_px[v], measured[v],
+                                   chosen[v].measurement.kind if chosen[v] is not None else "",
+                                   np.full(2, np.nan),
+                                   images[v].radius if images[v] is not None else float("nan"))
+                        for v in range(C)]
             track.history.append(track.filter.position.copy())
             track.history = track.history[-3:]
         self._carry_unseen(status)
@@ -386,7 +522,22 @@ class StereoTracker:
                 continue
             position[m] = track.filter.position
             covariance[m] = track.filter.position_covariance
+        if self.record:
+            for m in range(M):
+                if np.isfinite(position[m, 0]):
+                    self._views[m] = [view._replace(estimate=cam.project(position[m]))
+                                      for view, cam in zip(self._views[m], self.cameras)]
+            self.report = FrameReport(k, k * self.dt, status.copy(), self._views)
         return position, status, covariance
+
+    def _record_search(self, m: int) -> None:
+        if not self.record:
+            return
+        p = self.tracks[m].filter.position
+        images = self._images(m, p)
+        self._views[m] = [MarkerView(None, np.full(2, np.nan), cam.project(p), "search", np.full(2, np.nan),
+                                     im.radius if im is not None else float("nan"))
+                          for cam, im in zip(self.cameras, images)]
 
     def _carry_unseen(self, status: np.ndarray) -> None:
         """Moves each unseen marker with the mean motion of the markers measured in both
@@ -404,12 +555,37 @@ class StereoTracker:
             track.history[-1] = carried
             track.carried = True
 
+    def check_colours(self, where: str = "markers.json") -> None:
+        """Refuses markers whose colour no frame showed (the module docstring).
+
+        Raises:
+            UnknownMarkerColour: Naming each such marker, its colour and what its cluster
+                settled on in the first fit.
+        """
+        missing = np.flatnonzero(~self.colour_found)
+        if not len(missing):
+            return
+        parts = []
+        for m in missing:
+            marker = self.markers.markers[m]
+            settled = np.asarray(self.first_fit.marker_centre(m))
+            text = (f"marker {marker.name!r} has rgb {list(marker.rgb)}, a colour no frame of "
+                    f"{' or '.join(c.name for c in self.cameras)} shows (its colour cluster settled on "
+                    f"{settled.round().astype(int).tolist()}")
+            others = [o for o in self.markers.markers if o.name != marker.name
+                      and np.linalg.norm(np.array(o.rgb) - settled) <= NEAR_NOMINAL]
+            parts.append(text + (f", the colour of marker {others[0].name!r})" if others else ")"))
+        raise UnknownMarkerColour(
+            f"{where}: " + "; ".join(parts) + ". Give each marker the colour the glove's marker has "
+            "(a marker the footage never shows cannot be tracked either)")
+
 
 def track_demo(
     demo: DemoReader | str,
     config: TrackerConfig | None = None,
     cameras: tuple[str, str] | None = None,
     on_frame: Callable[[int, int], None] | None = None,
+    on_report: Callable[[FrameReport, list[np.ndarray]], None] | None = None,
 ) -> Tracks:
     """Tracks the markers of one demo dir.
 
@@ -418,9 +594,12 @@ def track_demo(
         config: Tracker settings.
         cameras: The stereo pair by name; the rig's first two cameras when None.
         on_frame: Called as ``on_frame(k, n_frames)`` after each frame.
+        on_report: Called as ``on_report(report, frames)`` after each frame with the
+            tracker's :class:`FrameReport` and the stereo frames (for overlays).
 
     Raises:
         DatasetError: Views with different frame counts, unreadable frames or video.
+        UnknownMarkerColour: A marker whose colour no frame shows.
         CalibrationError: A bad ``rig.json``.
     """
     demo = demo if isinstance(demo, DemoReader) else DemoReader(demo)
@@ -428,7 +607,7 @@ def track_demo(
     if len(names) < 2:
         raise DatasetError(f"{demo.path}: tracking needs two cameras, the demo has {names}")
     rig_cams = [demo.rig.camera(n) for n in names]
-    tracker = StereoTracker(rig_cams, demo.markers, demo.fps, config)
+    tracker = StereoTracker(rig_cams, demo.markers, demo.fps, config, record=on_report is not None)
     n = demo.n_frames
     positions, statuses, covariances = [], [], []
     for k, frames in enumerate(_stereo_frames(demo, names)):
@@ -442,10 +621,13 @@ def track_demo(
         positions.append(p)
         statuses.append(s)
         covariances.append(c)
+        if on_report:
+            on_report(tracker.report, frames)
         if on_frame:
             on_frame(k, n)
     if not positions:
         raise DatasetError(f"{demo.path}: the views hold no frames")
+    tracker.check_colours(str(demo.path / "markers.json"))
     F = len(positions)
     return Tracks(
         time=np.arange(F) / demo.fps,

@@ -1,0 +1,236 @@
+"""Measuring a marker from one blob: its outline centre, how sure that is, or why the blob is no
+measurement at all.
+
+The predicted image of the marker sphere (:mod:`prvd.vision.sphere_image`) says how large and
+how round the blob must be. Against it each blob is one of:
+
+- **whole**: its outline is the predicted ellipse, nowhere cut (every outline point within
+  ``ROUND_TOL`` of the ellipse fitted about the blob's centroid, none on the image border)
+  and its area, holes filled, is the predicted area times the marker's learnt fill ratio κ
+  to within ``WHOLE_FILL``. It is measured by its centroid with the tracker's pixel noise
+  (by the outline's centre if it has holes, such as a specular highlight of another
+  colour). Before any of this the blob is opened with a 3x3 cross: compression and noise
+  leave one-pixel spurs that would read as bumps.
+- **cut**: part of the marker is hidden (by an occluder, another finger or the image
+  border) or too dark to segment (the shaded side of a sphere lit from aside), so the
+  centroid of the visible part is not the marker's centre. The centre is fitted to the
+  visible arc instead: the outline points are mapped by the predicted shape onto a circle of
+  known radius, candidate centres come from every pair of outline points (two unit circles
+  through both), the candidate that puts most points on the circle and none outside it wins
+  (points of the cut lie inside), and Gauss–Newton refines it on its inliers. The radius is
+  that of the marker's segmented whole blobs (√κ times the predicted outline's: a rim a
+  little darker all round), or, if the visible arc reaches beyond that circle, the predicted
+  outline's (the lit side of a sphere lit from aside reaches it, the dark side is lost).
+  Its covariance follows from the arc, σ_e² (Σ n nᵀ)⁻¹ over the inliers' normals n, plus the
+  centre's sensitivity to the radius, g = −(Σ n nᵀ)⁻¹ Σ n, times the radius's uncertainty:
+  a short arc constrains the centre little across it, and the measurement weighs
+  accordingly.
+- **rejected**: too small (``MIN_FILL``), too large (``MAX_FILL``: merged with something of
+  the same colour, or not a marker), points outside the fitted circle, or an arc too short
+  (``MIN_ARC_DEG``) to fix a centre.
+
+Areas are pixel counts, lengths in [px]. Cost: ~20 µs for a whole blob (one contour), up
+to ~0.5 ms for a cut one (the candidate pairs).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import cv2
+import numpy as np
+
+from .blobs import Blob
+from .sphere_image import SphereImage
+
+# A blob is whole when its filled area is κ · predicted area within this fraction (the
+# rasterised area of a marker of 5-30 px radius scatters by a few percent about the
+# ellipse's, measured on the generator's masks: 0.99-1.04).
+WHOLE_FILL = 0.2
+# ... and every outline point lies within this [px] of the ellipse fitted about the centroid
+# (pixel quantisation of an outline moves points by up to ~0.7 px).
+ROUND_TOL = 1.2
+# A blob below MIN_FILL of a whole marker's segmented area (κ · predicted area) fixes no
+# centre; one above MAX_FILL of the predicted area itself is a merge or another object.
+MIN_FILL = 0.2
+MAX_FILL = 1.4
+# Outline points (pixel centres of the boundary pixels) lie half a pixel inside the outline.
+EDGE_INSET = 0.5
+# Arc fit: a point is on the circle within this [px]; outside it beyond OUTSIDE_TOL [px].
+ARC_TOL = 1.0
+OUTSIDE_TOL = 1.5
+MIN_ARC_DEG = 100.0  # shorter arcs leave the centre unfixed across them
+MIN_ARC_POINTS = 8
+MAX_ARC_POINTS = 28  # outline points used for the candidate pairs (evenly spaced)
+EDGE_SIGMA = 0.5  # [px] noise of an outline point
+OPEN_MIN_AREA = 20  # [px] smaller blobs (a marker of under 2.5 px radius) are not opened
+_CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+RADIUS_SIGMA = 0.04  # relative uncertainty of the predicted radius (κ, depth)
+
+
+class BlobMeasurement(NamedTuple):
+    """A marker's outline centre measured from one blob.
+
+    Attributes:
+        centre: (2,) measured outline centre in [px] (the predicted ``SphereImage.centre``'s
+            counterpart).
+        covariance: (2, 2) its covariance in [px²], the pixel noise included.
+        kind: "whole" (centroid) or "cut" (arc fit).
+        fill: Filled area over the predicted area (κ for a whole marker).
+        arc_deg: Angle of the outline seen, in [deg] (360 for a whole marker).
+        inliers: Outline points on the fitted outline.
+    """
+
+    centre: np.ndarray
+    covariance: np.ndarray
+    kind: str
+    fill: float
+    arc_deg: float
+    inliers: int
+
+
+def _outline(blob: Blob) -> tuple[np.ndarray, float] | None:
+    """(n, 2) outline points in full-image pixels and the filled area in [px] of a blob.
+
+    The mask is opened with a 3x3 cross first (blobs of ``OPEN_MIN_AREA`` pixels or more):
+    compression and noise leave one-pixel spurs on an outline that would read as a bump.
+    """
+    if blob.mask is None:
+        return None
+    mask = blob.mask.astype(np.uint8)
+    if blob.area >= OPEN_MIN_AREA:
+        opened = cv2.morphologyEx(np.pad(mask, 1), cv2.MORPH_OPEN, _CROSS)[1:-1, 1:-1]
+        if opened.any():
+            mask = opened
+    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return None
+    contour = max(contours, key=len)[:, 0, :].astype(float)
+    # Pick's theorem: pixels of the filled region = polygon area + boundary points / 2 + 1.
+    filled = cv2.contourArea(contour.astype(np.float32)) + len(contour) / 2.0 + 1.0
+    contour += (blob.bbox[0], blob.bbox[1])
+    return contour, filled
+
+
+def blob_fill(blob: Blob, predicted: SphereImage) -> float:
+    """Filled area of a blob over the predicted area of the whole marker (NaN without a mask)."""
+    got = _outline(blob)
+    return float("nan") if got is None else got[1] / predicted.area
+
+
+def measure_blob(
+    blob: Blob,
+    predicted: SphereImage,
+    image_size: tuple[int, int],
+    kappa: float = 1.0,
+    pixel_sigma: float = 0.5,
+) -> BlobMeasurement | None:
+    """Measures a marker's outline centre from a blob, or rejects the blob (module docstring).
+
+    Args:
+        blob: The blob, with its ``mask``.
+        predicted: The marker's predicted image in this view (at the predicted position).
+        image_size: (width, height) of the image in [px].
+        kappa: The marker's fill ratio in this view: segmented area over predicted area of a
+            whole marker (shading at the rim can keep it below 1).
+        pixel_sigma: Noise of a whole blob's centroid in [px] per coordinate.
+
+    Returns:
+        The :class:`BlobMeasurement`, or None if the blob measures nothing.
+    """
+    got = _outline(blob)
+    if got is None:
+        return None
+    points, filled = got
+    fill = filled / predicted.area
+    if not MIN_FILL * kappa <= fill <= MAX_FILL:
+        return None
+    w, h = image_size
+    on_border = ((points[:, 0] <= 0) | (points[:, 1] <= 0) | (points[:, 0] >= w - 1)
+                 | (points[:, 1] >= h - 1))
+    S = predicted.shape * math.sqrt(kappa)  # the segmented outline: u -> c + S u
+    S_inv = np.linalg.inv(S)
+    r = math.sqrt(abs(np.linalg.det(S)))
+    rho = max(r - EDGE_INSET, 0.5) / r  # outline points' radius in the unit frame
+    if not on_border.any() and abs(fill / kappa - 1.0) <= WHOLE_FILL:
+        centroid = (np.asarray(blob.centroid, float) if filled - blob.area < 0.5
+                    else points.mean(axis=0))  # holes (highlights): the outline's centre
+        radial = np.linalg.norm((points - centroid) @ S_inv.T, axis=1) * r
+        if np.max(np.abs(radial - radial.mean())) <= ROUND_TOL:
+            return BlobMeasurement(centroid, np.eye(2) * pixel_sigma**2, "whole", float(fill), 360.0,
+                                   len(points))
+    arc = points[~on_border]
+    if len(arc) < MIN_ARC_POINTS:
+        return None
+    fit = None
+    for scale in dict.fromkeys((math.sqrt(kappa), 1.0)):  # κ's outline, then the full one
+        S = predicted.shape * scale
+        S_inv = np.linalg.inv(S)
+        r = math.sqrt(abs(np.linalg.det(S)))
+        rho = max(r - EDGE_INSET, 0.5) / r
+        u = (arc - predicted.centre) @ S_inv.T  # the outline in the unit frame, about the prediction
+        fit = _fit_arc(u, rho, ARC_TOL / r, OUTSIDE_TOL / r)
+        if fit is not None:
+            break
+    if fit is None:
+        return None
+    c_u, inliers = fit
+    normals = u[inliers] - c_u
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    angles = np.sort(np.arctan2(normals[:, 1], normals[:, 0]))
+    gaps = np.diff(np.concatenate([angles, angles[:1] + 2 * math.pi]))
+    arc_deg = math.degrees(2 * math.pi - gaps.max())
+    if arc_deg < MIN_ARC_DEG:
+        return None
+    info = normals.T @ normals
+    info_inv = np.linalg.inv(info)
+    g = -info_inv @ normals.sum(axis=0)
+    cov_u = (EDGE_SIGMA / r) ** 2 * info_inv + (RADIUS_SIGMA * rho) ** 2 * np.outer(g, g)
+    centre = predicted.centre + S @ c_u
+    covariance = S @ cov_u @ S.T + np.eye(2) * pixel_sigma**2
+    return BlobMeasurement(centre, covariance, "cut", float(fill), arc_deg, int(inliers.sum()))
+
+
+def _fit_arc(
+    u: np.ndarray, rho: float, tol: float, outside_tol: float
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Centre (2,) of the circle of radius ``rho`` through most points ``u`` (n, 2) with none
+    outside it, and the inlier mask; None if no candidate has enough inliers."""
+    n = len(u)
+    pick = np.unique(np.linspace(0, n - 1, min(n, MAX_ARC_POINTS)).round().astype(int))
+    q = u[pick]
+    i, j = np.triu_indices(len(q), 1)
+    chord = q[j] - q[i]
+    length = np.linalg.norm(chord, axis=1)
+    ok = (length > 0.2 * rho) & (length < 2 * rho)
+    if not ok.any():
+        return None
+    i, j, chord, length = i[ok], j[ok], chord[ok], length[ok]
+    mid = 0.5 * (q[i] + q[j])
+    perp = np.stack([-chord[:, 1], chord[:, 0]], axis=1) / length[:, None]
+    height = np.sqrt(np.maximum(rho * rho - 0.25 * length * length, 0.0))[:, None]
+    centres = np.concatenate([mid + height * perp, mid - height * perp])
+    d = np.linalg.norm(u[None, :, :] - centres[:, None, :], axis=2)  # (candidates, n)
+    on = np.abs(d - rho) <= tol
+    out = d > rho + outside_tol
+    score = on.sum(axis=1) - 4 * out.sum(axis=1)
+    best = int(np.argmax(score))
+    c = centres[best]
+    inliers = on[best]
+    if inliers.sum() < MIN_ARC_POINTS or out[best].any():
+        return None
+    for _ in range(5):  # Gauss-Newton on the inliers, radius fixed
+        diff = u[inliers] - c
+        dist = np.linalg.norm(diff, axis=1)
+        n_hat = diff / dist[:, None]
+        res = dist - rho
+        step = np.linalg.solve(n_hat.T @ n_hat, n_hat.T @ res)
+        c = c + step
+        if np.max(np.abs(step)) < 1e-6:
+            break
+    d = np.linalg.norm(u - c, axis=1)
+    inliers = np.abs(d - rho) <= tol
+    if inliers.sum() < MIN_ARC_POINTS or np.any(d > rho + outside_tol):
+        return None
+    return c, inliers
