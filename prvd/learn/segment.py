@@ -14,8 +14,11 @@ Gripper events come from the aperture: an interval where it shrinks (CLOSE) or g
 faster than ``aperture_rate`` by more than ``min_aperture_change``. Segments between break
 points are labelled around the events: before the grasp, *reach* up to the last break point
 after the fastest motion and *approach* from there; the stationary interval holding the
-CLOSE event is *grasp*; then *transport* and *place* likewise; the interval holding the OPEN
-event is *release*; what follows is *retreat*. Other stationary intervals are *rest*.
+CLOSE event is *grasp*; the first stationary interval after it holding an OPEN event is
+*release*; what follows is *retreat*. Between grasp and release, a stationary interval is a
+*hold* (the hand keeps the object still: while a cup pours, say), and the motions are
+*transport*, except that those after the last hold are *transport* up to the fastest of them
+and *place* after it. Other stationary intervals are *rest*.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy.signal import find_peaks
 
-LABELS = ("rest", "reach", "approach", "grasp", "transport", "place", "release", "retreat")
+LABELS = ("rest", "reach", "approach", "grasp", "transport", "hold", "place", "release", "retreat")
 
 
 @dataclass(frozen=True)
@@ -191,11 +194,13 @@ def _label(time, speed, breaks, rest, events, dt) -> list[Segment]:
         return not moving and time[a] - dt <= centre <= time[b] + dt
 
     close = next((e for e in events if e.kind == "close"), None)
-    open_ = next((e for e in events if e.kind == "open" and (close is None or e.t_start > close.t_end)), None)
     labels = ["rest" if not s[2] else "" for s in raw]
     grasp_k = next((k for k, s in enumerate(raw) if close and holds(s, close)), None)
-    release_k = next((k for k, s in enumerate(raw) if open_ and holds(s, open_)
-                      and (grasp_k is None or k > grasp_k)), None)
+    # The release: the first OPEN after the grasp that happens with the hand at rest (an
+    # aperture that seems to open while the hand carries the object is the tracked fingers
+    # wavering, not a release: the object would fall).
+    release_k = next((k for e in events if e.kind == "open" and (close is None or e.t_start > close.t_end)
+                      for k, s in enumerate(raw) if holds(s, e) and (grasp_k is None or k > grasp_k)), None)
     if grasp_k is not None:
         labels[grasp_k] = "grasp"
     if release_k is not None:
@@ -216,7 +221,14 @@ def _label(time, speed, breaks, rest, events, dt) -> list[Segment]:
     r = release_k if release_k is not None else n
     split(0, g, "reach", "approach")
     if grasp_k is not None:
-        split(grasp_k + 1, r, "transport", "place")
+        holding = [k for k in range(grasp_k + 1, r) if not raw[k][2]]
+        for k in holding:
+            labels[k] = "hold"
+        last_hold = holding[-1] if holding else grasp_k
+        for k in range(grasp_k + 1, last_hold):
+            if raw[k][2]:
+                labels[k] = "transport"
+        split(last_hold + 1, r, "transport", "place")
     if release_k is not None:
         for k in range(release_k + 1, n):
             if raw[k][2]:

@@ -11,8 +11,12 @@ fingers' friction alone. Every fifth physics step is scored: the TCP against the
 path, the Jacobian's singular values, the joint-limit margin, and the arm's contacts. A
 contact between a finger pad and the manipulated object is the grasp; any other contact of
 the arm counts as a collision, and contacts with the table are also reported with their
-depth. Success is the task's own criterion, judged by its monitor
-(:class:`prvd.world.tasks.TaskMonitor`).
+depth. The task's other objects are obstacles like the table: the arm touching the bowl a
+cup pours into, a bead rolling out of it onto the fingers, or the block a peg goes into is
+a collision; the manipulated object touching them is the task, scored by its monitor.
+Success is the task's own criterion, judged by its monitor
+(:class:`prvd.world.tasks.TaskMonitor`), which also gives the task's own measures
+(``task_metrics``: the beads in the bowl, the peg's depth and the contact force on it, ...).
 """
 
 from __future__ import annotations

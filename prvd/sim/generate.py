@@ -29,7 +29,7 @@ from ..world import compile_model, get_task
 from .hand import GlovedHand, glove_markers, grip_poses
 from .render import StereoRenderer, fully_visible, sphere_image_axes
 from .scene import compose_demo_scene
-from .scripts import PHASES, script_for
+from .scripts import script_for
 from .stereo import StereoRigSpec, rig_from_model
 
 VIDEO_FORMATS = ("png", "mp4")
@@ -179,7 +179,7 @@ def _write_demo(
         "visible_fraction": np.zeros((n_frames, C, M)),
         "fully_visible": np.zeros((n_frames, C, M), bool),
         "phase": np.zeros(n_frames, np.int64),
-        "phase_names": np.array(PHASES),
+        "phase_names": np.array(script.phase_names),
         "phase_boundaries": script.boundaries,
         "aperture": np.zeros(n_frames),
         "tcp": np.zeros((n_frames, 3)),
@@ -190,7 +190,7 @@ def _write_demo(
         "goal": np.asarray(layout.goal, float),
         "manipulated": np.array(layout.manipulated),
     }
-    phase_ids = {name: i for i, name in enumerate(PHASES)}
+    phase_ids = {name: i for i, name in enumerate(script.phase_names)}
     radii = np.array([m.radius for m in markers])
 
     renderer = StereoRenderer(model, rig.names, rig.width, rig.height, hand.marker_geom_ids)
@@ -248,7 +248,7 @@ def _write_demo(
         "width": rig.width,
         "height": rig.height,
         "duration_s": script.duration,
-        "phase_names": list(PHASES),
+        "phase_names": list(script.phase_names),
         "placement_error_m": placement_error,
         "layout": layout.to_json(),
         "layout_seed": layout_seed,

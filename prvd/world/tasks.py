@@ -396,9 +396,17 @@ class Task:
     monitor: Callable[[TaskLayout, mujoco.MjModel], TaskMonitor] = TaskMonitor
 
 
+# Tasks with their own module (layout and monitor); imported here, below the classes they use.
+from .insert import InsertMonitor, insert_layout  # noqa: E402
+from .pour import PourMonitor, pour_layout  # noqa: E402
+
 TASKS: dict[str, Task] = {
     "pick_place": Task("pick_place", "pick the block up and put it on the target pad", _pick_place_layout),
     "stack": Task("stack", "pick the small block up and stack it on the base block", _stack_layout),
+    "pour": Task("pour", "pour the balls from the cup into the bowl, then set the cup down upright",
+                 pour_layout, PourMonitor),
+    "insert": Task("insert", "insert the square peg into the square hole turned 45 deg from it",
+                   insert_layout, InsertMonitor),
 }
 
 
