@@ -31,7 +31,7 @@ frame to the thumb → index frame over the frames where the grip is closed (mar
 most its median: at rest and holding the object). So the program's y is the direction the
 demonstrator closed the pinch on the object, and the frame does not turn as the fingers open
 and close. The learned path built from it follows the hand to 1.3° RMS from truth markers and
-1.5° from vision tracks on that set (``learn.json``'s ``orientation_against_truth``).
+1.4° from vision tracks on that set (``learn.json``'s ``orientation_against_truth``).
 Without a ``ring`` marker (a glove with only thumb, index and wrist) the orientation is the
 thumb → index frame.
 

@@ -37,8 +37,8 @@ same footing as the others:
 Every method runs on one core (BLAS limited to one thread) and classifies each distinct
 colour of a frame once, so the times compare. On the default set (``prvd generate``
 defaults, 5 demos, 6 frames each) the GMM's four EM runs fit in well under a second per
-demo, and a frame took it 33 ms against 21–25 ms for the others, in one run on a busy
-2-core machine.
+demo, and a frame took it 1.3–2.5 times as long as the others (two runs on a busy 2-core
+machine).
 """
 
 from __future__ import annotations
