@@ -42,6 +42,11 @@ def _generate_arguments(gen: argparse.ArgumentParser) -> None:
     gen.add_argument("--layout-seed", type=int, default=None, metavar="N",
                      help="draw the task's layout (object and target positions, block size and colour) "
                      "from seed N >= 0, shared by every demo of the set (default: the nominal layout)")
+    gen.add_argument("--conditions", default="clean", metavar="NAME|FILE.json",
+                     help="imaging conditions: a preset (clean: flat evenly lit markers and an ideal camera, "
+                     "the default; lab: a realistic well-lit lab; hard: everything turned up) or a "
+                     "prvd-conditions/1 JSON file of lighting, markers, camera and scene knobs; ranges are "
+                     "drawn per demo from its seed (README, \"Imaging conditions\")")
 
 
 def _generate(args: argparse.Namespace, console: Console) -> int:
@@ -53,7 +58,7 @@ def _generate(args: argparse.Namespace, console: Console) -> int:
     start = time.perf_counter()
     paths = generate_demos(args.task, demos=args.demos, seed=args.seed, out=args.out, rig=rig, fps=args.fps,
                            video=args.video, overwrite=args.overwrite, progress=not console.quiet,
-                           layout_seed=args.layout_seed)
+                           layout_seed=args.layout_seed, conditions=args.conditions)
     wall = time.perf_counter() - start
     frames = 0
     for p in paths:

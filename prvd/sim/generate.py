@@ -1,19 +1,30 @@
 """Generating demo sets: simulate, render both views, write ``prvd-demo/1`` demo dirs.
 
-Every demo is written into a hidden ``.<name>.partial`` folder next to its final place and
-renamed once complete, so an error or Ctrl-C never leaves a half-written demo behind.
-Frames are encoded on worker threads as they are rendered, with a short bounded queue, so
-memory stays flat however long the demonstration.
+A demo is its scene (:func:`build_demo_scene`: the task's world, the hand, the rig, the scene
+dressing, and the lights and marker materials of the drawn imaging conditions,
+:mod:`prvd.sim.conditions`), then a walk over the physics steps from the end of settling to
+the last frame's exposure. At a frame's instant the truth is recorded and the labels are
+rendered in windows round the markers' images; at each sub-frame of an exposure (one, the
+instant itself, without motion blur) the colour views are rendered. Under ``clean``
+conditions the render is written as it is; otherwise the sub-frames are averaged in linear
+light and developed by the camera model (:mod:`prvd.sim.sensor`: lens, noise, ...).
+
+Three things run at once: this thread steps the physics and keeps the truth, the renderer's
+thread draws the previous state (:class:`~prvd.sim.render.StereoRenderer`), and two worker
+threads develop and encode finished frames through a short bounded queue, so memory stays
+flat however long the demonstration. Every demo is written into a hidden
+``.<name>.partial`` folder next to its final place and renamed once complete, so an error or
+Ctrl-C never leaves a half-written demo behind.
 """
 
 from __future__ import annotations
 
 import math
 import shutil
-from collections import deque
+from collections import Counter, deque
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import asdict
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import cv2
@@ -24,12 +35,15 @@ from .. import __version__
 from ..demo import DEMO_FORMAT, demo_dirs, frame_name, write_json
 from ..errors import OutputExistsError, PrvdError
 from ..markers import save_markers
-from ..rig import save_rig
-from ..world import compile_model, get_task
+from ..rig import Camera, intrinsics_from_fovy, save_rig
+from ..world import TaskLayout, compile_model, get_task
+from .conditions import Conditions, LightingRig, apply_marker_materials, load_conditions, scene_stream
+from .dressing import Dressing, SceneConditions, dress_scene
 from .hand import GlovedHand, glove_markers, grip_poses
 from .render import StereoRenderer, fully_visible, sphere_image_axes
-from .scene import compose_demo_scene
-from .scripts import script_for
+from .scene import ADDED_LIGHT_PREFIX, compose_demo_scene
+from .scripts import Script, script_for
+from .sensor import Lens, Sensor, check_lens, subframe_offsets, to_linear
 from .stereo import StereoRigSpec, rig_from_model
 
 VIDEO_FORMATS = ("png", "mp4")
@@ -40,12 +54,24 @@ MIN_VISIBLE_PIXELS = 4
 # occluder or image edge reaches into it.
 FULL_FRACTION = 0.985
 SETTLE_TIME = 0.3  # [s] of physics before recording, for fingers and objects to come to rest
+DRESSING_PATH_RATE = 30.0  # [Hz] samples of the scripted TCP the scene dressing keeps clear of
 # Fast zlib and no PNG row filter: flat-shaded renders compress as well unfiltered, and the
 # adaptive filter search would cost four times the encoding time.
 PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE]
+# Views with sensor noise: Huffman coding of the horizontal differences compresses noise 20 %
+# better than fast zlib and 30 % faster (measured on 640x480 lab frames: 353 KB in 8 ms vs
+# 445 KB in 11 ms); on the flat clean renders it would be five times larger.
+NOISY_PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB,
+                    cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY]
 # Margin in [px] around a marker's analytic image inside which its labels are rendered.
 LABEL_MARGIN = 3
 MAX_PENDING_WRITES = 16
+# Renders queued on the render thread while the physics steps on (one hides the physics and
+# the truth bookkeeping behind the drawing; more would only hold more frames in memory).
+RENDERS_IN_FLIGHT = 1
+# Geom groups drawn by the renderer (MjvOption's default), so that a ray cast for a label
+# meets what the render shows.
+RENDERED_GROUPS = np.array([1, 1, 1, 0, 0, 0], np.uint8)
 
 
 def demo_name(index: int) -> str:
@@ -60,11 +86,14 @@ def demo_seed(seed: int, index: int) -> int:
 class _FrameWriter:
     """Writes frames on worker threads (PNG) or in order to a video file (mp4)."""
 
-    def __init__(self, root: Path, cameras: list[str], fmt: str, fps: float, size: tuple[int, int]):
+    def __init__(self, root: Path, cameras: list[str], fmt: str, fps: float, size: tuple[int, int],
+                 mp4_quality: int = 0):
         self.root, self.cameras, self.fmt = root, cameras, fmt
         self.pool = ThreadPoolExecutor(max_workers=2)
         self.pending: deque[Future] = deque()
         self.videos: dict[str, cv2.VideoWriter] = {}
+        # Whether the video backend took camera.mp4_quality (OpenCV's FFmpeg backend does not).
+        self.quality_applied: bool | None = None
         for cam in cameras:
             (root / "masks" / cam).mkdir(parents=True)
             if fmt == "png":
@@ -74,6 +103,8 @@ class _FrameWriter:
                 writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps, size)
                 if not writer.isOpened():
                     raise PrvdError(f"{path}: OpenCV cannot open an mp4 writer on this machine")
+                if mp4_quality > 0:
+                    self.quality_applied = bool(writer.set(cv2.VIDEOWRITER_PROP_QUALITY, float(mp4_quality)))
                 self.videos[cam] = writer
 
     def _submit(self, fn, *args) -> None:
@@ -82,13 +113,13 @@ class _FrameWriter:
             self.pending.popleft().result()
 
     @staticmethod
-    def _imwrite(path: Path, image: np.ndarray) -> None:
-        if not cv2.imwrite(str(path), image, PNG_PARAMS):
+    def _imwrite(path: Path, image: np.ndarray, params: list[int] = PNG_PARAMS) -> None:
+        if not cv2.imwrite(str(path), image, params):
             raise PrvdError(f"{path}: could not write image")
 
     @classmethod
-    def _imwrite_rgb(cls, path: Path, rgb: np.ndarray) -> None:
-        cls._imwrite(path, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    def _imwrite_rgb(cls, path: Path, rgb: np.ndarray, params: list[int] = PNG_PARAMS) -> None:
+        cls._imwrite(path, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), params)
 
     def write(self, index: int, views: list[tuple[np.ndarray, np.ndarray]]) -> None:
         for cam, (rgb, labels) in zip(self.cameras, views):
@@ -97,6 +128,17 @@ class _FrameWriter:
             else:
                 self.videos[cam].write(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
             self._submit(self._imwrite, self.root / "masks" / cam / frame_name(index), labels)
+
+    def write_developed(self, index: int, camera: int, develop: Callable[[], np.ndarray],
+                        labels: np.ndarray, noisy: bool) -> None:
+        """Writes a view whose RGB image ``develop()`` makes, on a worker thread for PNG views."""
+        cam = self.cameras[camera]
+        if self.fmt == "png":
+            params = NOISY_PNG_PARAMS if noisy else PNG_PARAMS
+            self._submit(lambda: self._imwrite_rgb(self.root / cam / frame_name(index), develop(), params))
+        else:
+            self.videos[cam].write(cv2.cvtColor(develop(), cv2.COLOR_RGB2BGR))
+        self._submit(self._imwrite, self.root / "masks" / cam / frame_name(index), labels)
 
     def close(self) -> None:
         try:
@@ -127,26 +169,104 @@ def _label_window(
     return (x0, y0, max(x0, x1), max(y0, y1))
 
 
-def _write_demo(
-    tmp: Path, task_name: str, seed: int, rig: StereoRigSpec, fps: float, video: str,
-    on_frame: Callable[[int, int], None] | None,
-    layout_seed: int | None = None,
-) -> dict:
+@dataclass
+class DemoScene:
+    """A demonstration's compiled scene under its drawn imaging conditions.
+
+    Attributes:
+        model: Compiled scene: the world, the hand, the rig's cameras, the dressing, the
+            drawn lights and marker materials.
+        data: Its data.
+        hand: The gloved hand in it.
+        layout: The task's layout.
+        script: The scripted demonstration.
+        conditions: The drawn conditions (no ranges in lighting, markers and camera).
+        lens: The rendered lens distortion, or None.
+        view: The rig as it is rendered (wider than ``rig`` when there is a lens).
+        lighting: The drawn lights, written into ``model`` frame by frame.
+        dressing: The scene dressing, or None for an undressed scene.
+    """
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    hand: GlovedHand
+    layout: TaskLayout
+    script: Script
+    conditions: Conditions
+    lens: Lens | None
+    view: StereoRigSpec
+    lighting: LightingRig
+    dressing: Dressing | None
+
+
+def build_demo_scene(task_name: str, seed: int, rig: StereoRigSpec,
+                     conditions: str | Path | Conditions | None = None,
+                     layout_seed: int | None = None) -> DemoScene:
+    """Composes, dresses and compiles the scene of one demonstration and scripts it.
+
+    Args:
+        task_name: Task name.
+        seed: The demo's seed (the script's variability and every drawn condition).
+        rig: The stereo rig.
+        conditions: Imaging conditions, as :func:`generate_demo` takes them (ranges are drawn
+            here); None is ``clean``.
+        layout_seed: Seed of the set's layout; the nominal layout when None.
+    """
+    drawn = load_conditions(conditions).draw(seed)
     # The set's layout: the task's nominal one, or one drawn from the layout seed alone, so
     # every demo of a set shares it.
     layout = get_task(task_name).layout(None if layout_seed is None else np.random.default_rng(layout_seed))
-    model = compile_model(compose_demo_scene(layout, rig))
+    # A distorting lens is rendered on a wider pinhole canvas with the same focal length.
+    K = intrinsics_from_fovy(rig.fovy_deg, rig.width, rig.height)
+    lens = Lens(K, drawn.camera.dist, rig.width, rig.height) if drawn.camera.has_distortion else None
+    view = rig if lens is None else replace(rig, width=lens.canvas_width, height=lens.canvas_height,
+                                            fovy_deg=lens.canvas_fovy_deg)
+    root = compose_demo_scene(layout, view, lights=drawn.lighting.count)
+    model = compile_model(root)
     data = mujoco.MjData(model)
     hand = GlovedHand(model, data)
     rng = np.random.default_rng(seed)
     script = script_for(task_name)(layout, hand, rng)
+    dressing = None
+    if drawn.scene != SceneConditions():
+        # The dressing keeps clear of the hand's scripted path, so it is placed once the script
+        # is known, and the dressed scene compiled again (the script is the hand's, not the
+        # model's: it stays valid).
+        times = np.arange(int(round(script.duration * DRESSING_PATH_RATE)) + 1) / DRESSING_PATH_RATE
+        dressing = dress_scene(root, drawn.scene, scene_stream(seed), rig, script.sample(times)[0], times)
+        model = compile_model(root)
+        data = mujoco.MjData(model)
+        hand = GlovedHand(model, data)
+    workcell_lights = sum(not model.light(i).name.startswith(ADDED_LIGHT_PREFIX) for i in range(model.nlight))
+    lighting = LightingRig(model, drawn.lighting, seed, workcell_lights)
+    lighting.setup()
+    apply_marker_materials(model, drawn.markers, hand.marker_geom_ids)
+    return DemoScene(model, data, hand, layout, script, drawn, lens, view, lighting, dressing)
+
+
+def _write_demo(
+    tmp: Path, task_name: str, seed: int, rig: StereoRigSpec, fps: float, video: str,
+    on_frame: Callable[[int, int], None] | None,
+    layout_seed: int | None = None,
+    conditions: Conditions | None = None,
+) -> dict:
+    scene = build_demo_scene(task_name, seed, rig, conditions, layout_seed)
+    model, data, hand, layout, script = scene.model, scene.data, scene.hand, scene.layout, scene.script
+    drawn, lens, view, dressing = scene.conditions, scene.lens, scene.view, scene.dressing
+    lighting = scene.lighting
+    camera = drawn.camera
+    K = intrinsics_from_fovy(rig.fovy_deg, rig.width, rig.height)
 
     substeps = max(1, math.ceil(1.0 / (fps * 0.002)))
-    model.opt.timestep = 1.0 / (fps * substeps)
+    model.opt.timestep = dt = 1.0 / (fps * substeps)
+    # Physics steps, relative to each frame's instant, at which its exposure is rendered.
+    offsets = subframe_offsets(camera.shutter_deg, camera.blur_samples, fps, dt)
+    lead, trail = int(offsets.min()), int(offsets.max())
+    weights = sorted(Counter(offsets.tolist()).items())
 
     n_frames = int(round(script.duration * fps)) + 1
     # The script at every physics step, sampled at once: step j runs from t = j * dt.
-    step_times = np.arange((n_frames - 1) * substeps + 1) * model.opt.timestep
+    step_times = np.arange((n_frames - 1) * substeps + 1 + trail) * dt
     _, step_quat, step_closure, step_wrist = script.sample(step_times)
     step_joints = grip_poses(script.grip, step_closure)
 
@@ -158,11 +278,18 @@ def _write_demo(
     drive(0)
     data.qpos[hand.joint_qpos] = data.ctrl[hand.actuator_ids]
     mujoco.mj_forward(model, data)
-    for _ in range(int(round(SETTLE_TIME / model.opt.timestep))):
+    # Settling ends at the first instant rendered: the start of frame 0's exposure. State r is
+    # the physics r steps after frame 0's instant, at time r dt (negative while settling).
+    n_settle = max(int(round(SETTLE_TIME / dt)), -lead)  # a long exposure at a low rate starts earlier
+    for r in range(-n_settle, lead):
+        if dressing is not None:
+            dressing.update(model, data, r * dt)
         mujoco.mj_step(model, data)
 
     mujoco.mj_forward(model, data)
-    calib = rig_from_model(model, data, rig.names, rig.width, rig.height)
+    calib = rig_from_model(model, data, rig.names, rig.width, rig.height,
+                           fovy_deg=None if lens is None else rig.fovy_deg,
+                           dist=None if lens is None else camera.dist)
     markers = glove_markers()
     save_rig(calib, tmp / "rig.json")
     save_markers(markers, tmp / "markers.json")
@@ -192,45 +319,126 @@ def _write_demo(
     }
     phase_ids = {name: i for i, name in enumerate(script.phase_names)}
     radii = np.array([m.radius for m in markers])
+    # With a lens, labels are rendered on the canvas (the distorted image's pinhole render),
+    # inside windows holding what the markers' windows in the image look at.
+    canvas = [lens.canvas_camera(cam) for cam in calib.cameras] if lens else list(calib.cameras)
+    sensors = [Sensor(camera, rig.width, rig.height, (K[0, 2], K[1, 2]), seed, c) for c in range(C)]
+    # The clean path writes the render as it is; anything else develops linear light.
+    develop = lens is not None or len(offsets) > 1 or sensors[0].changes_light
 
-    renderer = StereoRenderer(model, rig.names, rig.width, rig.height, hand.marker_geom_ids)
-    writer = _FrameWriter(tmp, list(rig.names), video, fps, (rig.width, rig.height))
-    try:
-        for k in range(n_frames):
-            if k:
-                for j in range((k - 1) * substeps, k * substeps):
-                    drive(j)
-                    mujoco.mj_step(model, data)
-                mujoco.mj_forward(model, data)
-            t = k / fps
-            p = hand.marker_positions()
-            truth["markers"][k] = p
-            truth["pixels"][k] = np.swapaxes(calib.project(p), 0, 1)
-            truth["phase"][k] = phase_ids[script.phases[script.phase_index(t)].name]
-            truth["aperture"][k] = hand.aperture()
-            truth["tcp"][k] = data.site_xpos[[hand.thumb_tip, hand.index_tip]].mean(axis=0)
-            truth["wrist"][k] = hand.wrist_pose()
-            truth["objects"][k, :, :3] = data.xpos[object_bodies]
-            truth["objects"][k, :, 3:] = data.xquat[object_bodies]
-            axes = [sphere_image_axes(cam, p, radii) for cam in calib.cameras]
-            windows = [
-                _label_window(truth["pixels"][k, c], axes[c][0], cam.width, cam.height)
-                for c, cam in enumerate(calib.cameras)
-            ]
-            views = renderer.render(data, windows)
-            for c, (_, labels) in enumerate(views):
-                counts = np.bincount(labels.ravel(), minlength=M + 1)[1 : M + 1]
-                for i in range(M):
-                    a, b = axes[c][0][i], axes[c][1][i]
-                    truth["visible_fraction"][k, c, i] = np.nan_to_num(counts[i] / (np.pi * a * b))
-                    truth["fully_visible"][k, c, i] = (
-                        truth["visible_fraction"][k, c, i] >= FULL_FRACTION
-                        and fully_visible(labels, i + 1, truth["pixels"][k, c, i], float(b))
-                    )
-                truth["visible"][k, c] = counts >= MIN_VISIBLE_PIXELS
-            writer.write(k, views)
+    def record_truth(k: int) -> tuple[list, list, np.ndarray, np.ndarray]:
+        """Truth of frame k from the current state. Returns the windows of the image holding
+        every marker's labels, the windows to render labels in (on the canvas with a lens), and
+        each marker's analytic image area [px²] and minor semi-axis [px] (C, M)."""
+        t = k / fps
+        p = hand.marker_positions()
+        truth["markers"][k] = p
+        truth["pixels"][k] = np.swapaxes(calib.project(p), 0, 1)
+        truth["phase"][k] = phase_ids[script.phases[script.phase_index(t)].name]
+        truth["aperture"][k] = hand.aperture()
+        truth["tcp"][k] = data.site_xpos[[hand.thumb_tip, hand.index_tip]].mean(axis=0)
+        truth["wrist"][k] = hand.wrist_pose()
+        truth["objects"][k, :, :3] = data.xpos[object_bodies]
+        truth["objects"][k, :, 3:] = data.xquat[object_bodies]
+        axes = np.array([sphere_image_axes(cam, p, radii) for cam in calib.cameras])  # (C, 2, M)
+        major, minor = axes[:, 0], axes[:, 1]
+        area = np.pi * major * minor
+        if lens is None:
+            windows = [_label_window(truth["pixels"][k, c], major[c], rig.width, rig.height)
+                       for c in range(C)]
+            return windows, windows, area, minor
+        # The lens scales a marker's small image by the local Jacobian of the distortion.
+        scales = [_distortion_scales(cam, canvas[c], p) for c, cam in enumerate(calib.cameras)]
+        windows = [_label_window(truth["pixels"][k, c], major[c] * scales[c][2], rig.width, rig.height)
+                   for c in range(C)]
+        area = area * np.array([s[0] for s in scales])
+        minor = minor * np.array([s[1] for s in scales])
+        # The configuration at this instant, for the rays that label the masks' edges.
+        state = (data.qpos.copy(), data.mocap_pos.copy(), data.mocap_quat.copy())
+        return windows, [lens.canvas_window(w) for w in windows], area, minor, state
+
+    def record_visibility(k: int, labels: list[np.ndarray], windows: list, area: np.ndarray,
+                          minor: np.ndarray) -> None:
+        for c in range(C):
+            x0, y0, x1, y1 = windows[c]  # labels are 0 outside the window
+            counts = np.bincount(labels[c][y0:y1, x0:x1].ravel(), minlength=M + 1)[1 : M + 1]
+            fraction = np.nan_to_num(counts / area[c])
+            truth["visible_fraction"][k, c] = fraction
+            for i in range(M):
+                truth["fully_visible"][k, c, i] = (
+                    fraction[i] >= FULL_FRACTION
+                    and fully_visible(labels[c], i + 1, truth["pixels"][k, c, i], float(minor[c, i]))
+                )
+            truth["visible"][k, c] = counts >= MIN_VISIBLE_PIXELS
+
+    rays = _LabelRays(model, hand.marker_geom_ids)
+    renderer = StereoRenderer(model, rig.names, view.width, view.height, hand.marker_geom_ids)
+    writer = _FrameWriter(tmp, list(rig.names), video, fps, (rig.width, rig.height), camera.mp4_quality)
+    exposures: dict[int, list[np.ndarray]] = {}  # frame -> per camera sum of linear sub-frames
+    labelled: dict[int, list[np.ndarray]] = {}  # frame -> per camera labels at its instant
+    noisy = camera.full_well_e > 0 or camera.jpeg_quality > 0
+
+    def collect(r: int, centre: int | None, samples: list, job, geometry) -> None:
+        """Takes a finished render of state r: labels and truth of the frame whose instant it
+        is, sub-frames of the exposures it belongs to, and the frames it completes."""
+        rgbs, labels = job.result()
+        if not develop:  # one render per frame, written as it is
+            record_visibility(centre, labels, geometry[0], geometry[2], geometry[3])
+            writer.write(centre, list(zip(rgbs, labels)))
             if on_frame:
-                on_frame(k, n_frames)
+                on_frame(centre, n_frames)
+            return
+        if centre is not None:
+            windows, _, area, minor = geometry[:4]
+            if lens is not None:
+                labels = [lens.warp_labels(lab, w, rays.caster(geometry[4], calib.cameras[c]))
+                          for c, (lab, w) in enumerate(zip(labels, windows))]
+            record_visibility(centre, labels, windows, area, minor)
+            labelled[centre] = labels
+        for k, w in samples:
+            light = [to_linear(rgb) for rgb in rgbs]
+            if k not in exposures:
+                exposures[k] = [x * np.float32(w) if w != 1 else x for x in light]
+            else:
+                for total, x in zip(exposures[k], light):
+                    total += x * np.float32(w) if w != 1 else x
+        done = (r - trail) // substeps if r >= trail and (r - trail) % substeps == 0 else None
+        if done is not None and done < n_frames:
+            totals, labels = exposures.pop(done), labelled.pop(done)
+            for c in range(C):
+                total = totals[c]
+                if len(offsets) > 1:
+                    total *= np.float32(1.0 / len(offsets))
+                writer.write_developed(done, c, _developer(total, lens, sensors[c], done), labels[c], noisy)
+            if on_frame:
+                on_frame(done, n_frames)
+
+    # Renders in flight: the render thread draws state r while this one steps to the next.
+    inflight: deque[tuple] = deque()
+    try:
+        for r in range(lead, (n_frames - 1) * substeps + trail + 1):
+            if r > lead:
+                if r > 0:
+                    drive(r - 1)
+                if dressing is not None:
+                    dressing.update(model, data, (r - 1) * dt)
+                mujoco.mj_step(model, data)
+            centre = r // substeps if r >= 0 and r % substeps == 0 else None
+            samples = [((r - o) // substeps, w) for o, w in weights
+                       if (r - o) % substeps == 0 and 0 <= (r - o) // substeps < n_frames]
+            if centre is None and not samples:
+                continue
+            if r > lead:
+                mujoco.mj_forward(model, data)
+            lighting.apply(r * dt)
+            geometry = record_truth(centre) if centre is not None else None
+            job = renderer.request(data, geometry[1] if geometry else None, rgb=bool(samples),
+                                   labels=centre is not None)
+            inflight.append((r, centre, samples, job, geometry))
+            while len(inflight) > RENDERS_IN_FLIGHT:
+                collect(*inflight.popleft())
+        while inflight:
+            collect(*inflight.popleft())
     finally:
         writer.close()
         renderer.close()
@@ -253,10 +461,71 @@ def _write_demo(
         "layout": layout.to_json(),
         "layout_seed": layout_seed,
         "rig_spec": asdict(rig),
+        "conditions": {
+            **drawn.to_json(),
+            "scene": dressing.drawn if dressing is not None else drawn.scene.to_json(),
+            "derived": {
+                "lighting": lighting.describe(),
+                "camera": {
+                    "exposure_time_s": camera.shutter_deg / 360.0 / fps,
+                    "subframe_offsets_s": (offsets * dt).tolist(),
+                    "render_px": [view.width, view.height],
+                    "mp4_quality_applied": writer.quality_applied,
+                },
+            },
+        },
         "generator": f"prvd {__version__}",
     }
     write_json(tmp / "meta.json", meta)
     return meta
+
+
+def _developer(total: np.ndarray, lens: Lens | None, sensor: Sensor, frame: int) -> Callable[[], np.ndarray]:
+    """The work that turns a frame's linear light into the camera's 8-bit image."""
+    def develop() -> np.ndarray:
+        return sensor.capture(total if lens is None else lens.warp(total), frame)
+    return develop
+
+
+class _LabelRays:
+    """Marker labels of rays cast into the scene as it was at an earlier instant.
+
+    ``mj_ray`` meets the geoms' exact shapes where the render shows their tessellations (a
+    sphere's 28-gon is at most 0.03 px inside a 5 px marker's outline), in the groups the
+    renderer draws, on scratch data put back in the instant's configuration. (``mj_multiRay``
+    is not used: it missed 40 % of the rays through a 10 mm marker's image, measured.)
+    """
+
+    def __init__(self, model: mujoco.MjModel, marker_geom_ids: np.ndarray):
+        self.model, self.scratch = model, mujoco.MjData(model)
+        self.label = np.zeros(model.ngeom + 1, np.uint8)  # index -1 (no hit) is background
+        self.label[np.asarray(marker_geom_ids)] = np.arange(1, len(marker_geom_ids) + 1)
+
+    def caster(self, state: tuple[np.ndarray, ...], camera: Camera) -> Callable[[np.ndarray], np.ndarray]:
+        """A function from rays (N, 3) in ``camera``'s frame to labels (N,) in the configuration
+        ``state`` (qpos, mocap_pos, mocap_quat)."""
+        def cast(rays: np.ndarray) -> np.ndarray:
+            d = self.scratch
+            d.qpos[:], d.mocap_pos[:], d.mocap_quat[:] = state
+            mujoco.mj_kinematics(self.model, d)
+            directions = rays @ camera.R  # camera frame to world: R^T d
+            directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+            origin, geom = camera.position, np.empty(1, np.int32)
+            hits = np.empty(len(directions), np.int64)
+            for i, v in enumerate(directions):
+                mujoco.mj_ray(self.model, d, origin, v, RENDERED_GROUPS, 1, -1, geom)
+                hits[i] = geom[0]
+            return self.label[hits]
+        return cast
+
+
+def _distortion_scales(camera: Camera, canvas: Camera, p_world: np.ndarray) -> tuple[np.ndarray, ...]:
+    """How the lens scales a small image at each point's projection: (area ratio, smallest and
+    largest length ratio) of the distorted image over the canvas's pinhole image, from the two
+    cameras' projection Jacobians (their ratio is d(distorted px)/d(canvas px))."""
+    A = camera.projection_jacobian(p_world) @ np.linalg.pinv(canvas.projection_jacobian(p_world))
+    singular = np.linalg.svd(A, compute_uv=False)
+    return np.abs(np.linalg.det(A)), singular[..., -1], singular[..., 0]
 
 
 def generate_demo(
@@ -270,6 +539,7 @@ def generate_demo(
     overwrite: bool = False,
     on_frame: Callable[[int, int], None] | None = None,
     layout_seed: int | None = None,
+    conditions: str | Path | Conditions | None = None,
 ) -> Path:
     """Simulates and renders one demonstration into the demo dir ``out``.
 
@@ -284,6 +554,10 @@ def generate_demo(
         on_frame: Called as ``on_frame(k, n_frames)`` after each frame.
         layout_seed: Seed (>= 0) of the task's layout (``prvd.world.Task.layout``); the
             nominal layout when None.
+        conditions: Imaging conditions (:mod:`prvd.sim.conditions`): a preset name
+            (``clean``, ``lab``, ``hard``), a ``.json`` conditions file, or
+            :class:`~prvd.sim.conditions.Conditions`; None is ``clean``. Ranges are drawn
+            from ``seed``.
 
     Returns:
         The path of the demo dir.
@@ -291,6 +565,7 @@ def generate_demo(
     Raises:
         UnknownNameError: Unknown task.
         OutputExistsError: ``out`` exists and ``overwrite`` is False.
+        ConditionsError: Unknown or invalid conditions.
     """
     script_for(task)
     if video not in VIDEO_FORMATS:
@@ -299,6 +574,7 @@ def generate_demo(
         raise PrvdError(f"fps must be positive, got {fps}")
     _check_layout_seed(layout_seed)
     rig = rig or StereoRigSpec()
+    conditions = _checked_conditions(conditions, rig)
     out = Path(out)
     if out.exists() and not overwrite:
         raise OutputExistsError(f"{out} exists; pass overwrite=True (--overwrite) to replace it")
@@ -308,7 +584,8 @@ def generate_demo(
         shutil.rmtree(tmp)
     tmp.mkdir()
     try:
-        _write_demo(tmp, task, seed, rig, fps, video, on_frame, layout_seed=layout_seed)
+        _write_demo(tmp, task, seed, rig, fps, video, on_frame, layout_seed=layout_seed,
+                    conditions=conditions)
         if out.exists():
             shutil.rmtree(out)
         tmp.rename(out)
@@ -316,6 +593,14 @@ def generate_demo(
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return out
+
+
+def _checked_conditions(conditions: str | Path | Conditions | None, rig: StereoRigSpec) -> Conditions:
+    """The conditions, loaded and checked against the rig before anything is written."""
+    conditions = load_conditions(conditions)
+    check_lens(conditions.camera, intrinsics_from_fovy(rig.fovy_deg, rig.width, rig.height), rig.width,
+               rig.height)
+    return conditions
 
 
 def _check_layout_seed(layout_seed: int | None) -> None:
@@ -361,6 +646,7 @@ def generate_demos(
     overwrite: bool = False,
     progress: bool = True,
     layout_seed: int | None = None,
+    conditions: str | Path | Conditions | None = None,
 ) -> list[Path]:
     """Generates a demo set: ``demos`` demonstrations of ``task`` in ``out/demo_000`` ...
 
@@ -378,6 +664,9 @@ def generate_demos(
         progress: Show a progress bar.
         layout_seed: Seed (>= 0) of the set's layout, shared by all its demos; the task's
             nominal layout when None.
+        conditions: Imaging conditions: a preset name (``clean``, ``lab``, ``hard``), a
+            ``.json`` conditions file or :class:`~prvd.sim.conditions.Conditions`; None is
+            ``clean``. Each demo draws the ranges from its own seed.
 
     Returns:
         Paths of the demo dirs written.
@@ -388,6 +677,7 @@ def generate_demos(
     if demos < 1:
         raise PrvdError(f"demos must be at least 1, got {demos}")
     _check_layout_seed(layout_seed)
+    conditions = _checked_conditions(conditions, rig or StereoRigSpec())
     out = Path(out)
     old = _check_output(out, overwrite)
     out.mkdir(parents=True, exist_ok=True)
@@ -408,7 +698,7 @@ def generate_demos(
                     bar.update(1)
             paths.append(generate_demo(
                 task, demo_seed(seed, i), out / demo_name(i), rig=rig, fps=fps, video=video,
-                overwrite=True, on_frame=on_frame, layout_seed=layout_seed,
+                overwrite=True, on_frame=on_frame, layout_seed=layout_seed, conditions=conditions,
             ))
     finally:
         if bar is not None:

@@ -1,25 +1,40 @@
-"""Offscreen rendering of the stereo views and of their per-pixel marker labels."""
+"""Offscreen rendering of the stereo views and of their per-pixel marker labels.
+
+Rendering on Mesa's software rasteriser is bound by the thread that issues the OpenGL calls
+(llvmpipe transforms the vertices there), so :class:`StereoRenderer` owns a thread of its
+own: the caller's thread copies the simulation into per-camera scenes (``mjv_updateScene``,
+a fraction of a millisecond) and goes on stepping the physics while the render thread draws
+and reads back the previous frame. Every OpenGL context and call lives on that one thread.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import mujoco
 import numpy as np
 
 from ..rig import Camera
 
+# Sets of per-camera scenes in flight: one being drawn, one being filled, one spare.
+SCENE_SLOTS = 3
+
+Window = tuple[int, int, int, int]
+
 
 class StereoRenderer:
     """Renders RGB views and marker label masks of named cameras.
 
-    Each camera's scene is built once per frame and drawn twice: in colour, and with
+    Each camera's scene is built once per request and drawn up to twice: in colour, and with
     MuJoCo's segmentation rendering, whose per-pixel segment ids become marker labels (0 for
     background, i for the i-th marker geom). It uses MuJoCo's low-level rendering API so that
-    the segment ids are decoded with one table lookup.
+    the segment ids are decoded with one table lookup. :meth:`request` returns at once with a
+    future; :meth:`render` waits for it.
 
     Args:
-        model: Compiled model.
+        model: Compiled model (its lights, materials and shadow-map size as they should be
+            rendered: the render context is made here).
         cameras: Names of the cameras to render.
         width: Image width in [px].
         height: Image height in [px].
@@ -37,11 +52,6 @@ class StereoRenderer:
         self.model = model
         self.cameras = list(cameras)
         self.width, self.height = width, height
-        self._gl = mujoco.GLContext(width, height)
-        self._gl.make_current()
-        self._con = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
-        self._scene = mujoco.MjvScene(model, maxgeom=2000)
         self._option = mujoco.MjvOption()
         self._viewport = mujoco.MjrRect(0, 0, width, height)
         self._cams = []
@@ -53,20 +63,124 @@ class StereoRenderer:
         self._geom_label = np.zeros(model.ngeom, dtype=np.uint8)
         for label, gid in enumerate(marker_geom_ids, start=1):
             self._geom_label[gid] = label
-        self._rgb = np.empty((height, width, 3), np.uint8)
+        self._slots = [[mujoco.MjvScene(model, maxgeom=2000) for _ in self._cams] for _ in range(SCENE_SLOTS)]
+        self._jobs: list[Future | None] = [None] * SCENE_SLOTS
+        self._next = 0
+        self._thread = ThreadPoolExecutor(max_workers=1, thread_name_prefix="prvd-render")
+        self._thread.submit(self._make_context).result()
 
-    def _segment_labels(self) -> np.ndarray:
-        """Label of every segment id in the current scene (segment id 0 is background)."""
-        lut = np.zeros(self._scene.ngeom + 2, dtype=np.uint8)
+    def _make_context(self) -> None:  # on the render thread
+        self._gl = mujoco.GLContext(self.width, self.height)
+        self._gl.make_current()
+        self._con = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._con)
+
+    def request(
+        self,
+        data: mujoco.MjData,
+        label_windows: Sequence[Window | None] | None = None,
+        rgb: bool = True,
+        labels: bool = True,
+    ) -> Future:
+        """Captures ``data`` now and renders it on the render thread.
+
+        Args:
+            data: Data after ``mj_forward``; it may change as soon as the call returns.
+            label_windows: Per camera, a pixel box (x0, y0, x1, y1) (end exclusive) known to
+                hold every marker's image: labels are rendered there only and are 0 outside.
+                None, or a None entry, renders the labels of the whole frame.
+            rgb: Render the colour views.
+            labels: Render the label masks.
+
+        Returns:
+            A future of (rgbs, labels): per camera (H, W, 3) and (H, W) uint8 images, top row
+            first (empty lists for what was not asked).
+        """
+        slot = self._next
+        self._next = (slot + 1) % SCENE_SLOTS
+        if self._jobs[slot] is not None:
+            self._jobs[slot].result()  # its scenes are free again
+        scenes = self._slots[slot]
+        for cam, scn in zip(self._cams, scenes):
+            mujoco.mjv_updateScene(self.model, data, self._option, None, cam, mujoco.mjtCatBit.mjCAT_ALL, scn)
+        windows = list(label_windows) if label_windows else [None] * len(self._cams)
+        job = self._thread.submit(self._draw, scenes, windows, rgb, labels)
+        self._jobs[slot] = job
+        return job
+
+    def render(
+        self,
+        data: mujoco.MjData,
+        label_windows: Sequence[Window | None] | None = None,
+    ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(rgb (H, W, 3) uint8, labels (H, W) uint8) for each camera, top row first.
+
+        Args:
+            data: Data after ``mj_forward``.
+            label_windows: As in :meth:`request`.
+        """
+        rgbs, labels = self.request(data, label_windows).result()
+        return list(zip(rgbs, labels))
+
+    def render_rgb(self, data: mujoco.MjData) -> list[np.ndarray]:
+        """rgb (H, W, 3) uint8 of each camera, top row first (no labels)."""
+        return self.request(data, None, labels=False).result()[0]
+
+    def render_labels(
+        self,
+        data: mujoco.MjData,
+        label_windows: Sequence[Window | None] | None = None,
+    ) -> list[np.ndarray]:
+        """labels (H, W) uint8 of each camera (no colour); ``label_windows`` as in :meth:`request`."""
+        return self.request(data, label_windows, rgb=False).result()[1]
+
+    # On the render thread.
+
+    def _draw(self, scenes, windows, want_rgb: bool, want_labels: bool):
+        rgbs, labelled = [], []
+        for scn, window in zip(scenes, windows):
+            flags = scn.flags
+            if want_rgb:
+                flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
+                flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
+                mujoco.mjr_render(self._viewport, scn, self._con)
+                buf = np.empty((self.height, self.width, 3), np.uint8)
+                mujoco.mjr_readPixels(buf, None, self._viewport, self._con)
+                rgbs.append(buf[::-1].copy())  # OpenGL's first row is the bottom one
+            if not want_labels:
+                continue
+            flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
+            flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+            shadows = flags[mujoco.mjtRndFlag.mjRND_SHADOW]
+            flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0  # labels need no shadow map
+            if window is None:
+                buf = np.empty((self.height, self.width, 3), np.uint8)
+                mujoco.mjr_render(self._viewport, scn, self._con)
+                mujoco.mjr_readPixels(buf, None, self._viewport, self._con)
+                labels = self._decode(scn, buf[::-1])
+            else:
+                x0, y0, x1, y1 = window
+                labels = np.zeros((self.height, self.width), np.uint8)
+                if x1 > x0 and y1 > y0:
+                    labels[y0:y1, x0:x1] = self._render_labels_window(scn, window)
+            flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
+            flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
+            flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
+            labelled.append(labels)
+        return rgbs, labelled
+
+    def _segment_labels(self, scn: mujoco.MjvScene) -> np.ndarray:
+        """Label of every segment id in the scene (segment id 0 is background)."""
+        lut = np.zeros(scn.ngeom + 2, dtype=np.uint8)
         geom = int(mujoco.mjtObj.mjOBJ_GEOM)
-        for i in range(self._scene.ngeom):
-            g = self._scene.geoms[i]
+        for i in range(scn.ngeom):
+            g = scn.geoms[i]
             if g.segid >= 0 and g.objtype == geom and 0 <= g.objid < len(self._geom_label):
                 lut[g.segid + 1] = self._geom_label[g.objid]
         return lut
 
-    def _decode(self, seg: np.ndarray) -> np.ndarray:
-        lut = self._segment_labels()
+    def _decode(self, scn: mujoco.MjvScene, seg: np.ndarray) -> np.ndarray:
+        lut = self._segment_labels(scn)
         if len(lut) <= 256:
             return lut[seg[..., 0]]
         # Segment ids spill into the green and blue channels.
@@ -74,15 +188,15 @@ class StereoRenderer:
             | (seg[..., 2].astype(np.int64) << 16)
         return lut[np.minimum(ids, len(lut) - 1)]
 
-    def _render_labels_window(self, window: tuple[int, int, int, int]) -> np.ndarray:
-        """Labels of the pixels [x0, x1) x [y0, y1) of the current scene, top row first.
+    def _render_labels_window(self, scn: mujoco.MjvScene, window: Window) -> np.ndarray:
+        """Labels of the pixels [x0, x1) x [y0, y1) of the scene, top row first.
 
         The camera frustum is cut down to the window and drawn into a viewport of the
         window's size, so every pixel is sampled exactly where the full frame samples it.
         """
         x0, y0, x1, y1 = window
         w, h = x1 - x0, y1 - y0
-        cams = [self._scene.camera[i] for i in range(2)]
+        cams = [scn.camera[i] for i in range(2)]
         saved = [(c.frustum_center, c.frustum_width, c.frustum_bottom, c.frustum_top) for c in cams]
         for c, (centre, half_w, bottom, top) in zip(cams, saved):
             if half_w == 0.0:  # MuJoCo's "from the viewport's aspect ratio"
@@ -95,58 +209,26 @@ class StereoRenderer:
             c.frustum_top = top - (top - bottom) * y0 / self.height
             c.frustum_bottom = top - (top - bottom) * y1 / self.height
         rect = mujoco.MjrRect(0, 0, w, h)
-        mujoco.mjr_render(rect, self._scene, self._con)
+        mujoco.mjr_render(rect, scn, self._con)
         buf = np.empty((h, w, 3), np.uint8)
         mujoco.mjr_readPixels(buf, None, rect, self._con)
         for c, (centre, half_w, bottom, top) in zip(cams, saved):
             c.frustum_center, c.frustum_width, c.frustum_bottom, c.frustum_top = centre, half_w, bottom, top
-        return self._decode(buf[::-1])
+        return self._decode(scn, buf[::-1])
 
-    def render(
-        self,
-        data: mujoco.MjData,
-        label_windows: Sequence[tuple[int, int, int, int] | None] | None = None,
-    ) -> list[tuple[np.ndarray, np.ndarray]]:
-        """(rgb (H, W, 3) uint8, labels (H, W) uint8) for each camera, top row first.
-
-        Args:
-            data: Data after ``mj_forward``.
-            label_windows: Per camera, a pixel box (x0, y0, x1, y1) (end exclusive) known to
-                hold every marker's image: labels are rendered there only and are 0 outside.
-                None, or a None entry, renders the labels of the whole frame.
-        """
-        self._gl.make_current()
-        scn, flags = self._scene, self._scene.flags
-        windows = label_windows or [None] * len(self._cams)
-        out = []
-        for cam, window in zip(self._cams, windows):
-            mujoco.mjv_updateScene(
-                self.model, data, self._option, None, cam, mujoco.mjtCatBit.mjCAT_ALL, scn
-            )
-            flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
-            flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
-            mujoco.mjr_render(self._viewport, scn, self._con)
-            mujoco.mjr_readPixels(self._rgb, None, self._viewport, self._con)
-            rgb = self._rgb[::-1].copy()  # OpenGL's first row is the bottom one
-            flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
-            flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
-            if window is None:
-                mujoco.mjr_render(self._viewport, scn, self._con)
-                mujoco.mjr_readPixels(self._rgb, None, self._viewport, self._con)
-                labels = self._decode(self._rgb[::-1])
-            else:
-                x0, y0, x1, y1 = window
-                labels = np.zeros((self.height, self.width), np.uint8)
-                if x1 > x0 and y1 > y0:
-                    labels[y0:y1, x0:x1] = self._render_labels_window(window)
-            flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
-            flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
-            out.append((rgb, labels))
-        return out
-
-    def close(self) -> None:
+    def _free(self) -> None:
         self._con.free()
         self._gl.free()
+
+    def close(self) -> None:
+        """Waits for the renders in flight and frees the render context."""
+        try:
+            for job in self._jobs:
+                if job is not None:
+                    job.exception()
+        finally:
+            self._thread.submit(self._free).result()
+            self._thread.shutdown(wait=True)
 
 
 def sphere_image_axes(camera: Camera, centre: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:

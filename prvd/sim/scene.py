@@ -11,12 +11,16 @@ from .stereo import StereoRigSpec, add_rig_cameras
 HAND_PREFIX = "hand/"
 HAND_TARGET = "hand_target"
 HAND_START = (0.0, -0.3, 0.2)  # [m] where the hand's frame is placed before the script moves it
+# Names of the directional lights added beyond the workcell's own (``lights``); their direction
+# and colour are set on the compiled model (:class:`prvd.sim.conditions.LightingRig`).
+ADDED_LIGHT_PREFIX = "added_light_"
 
 
 def compose_demo_scene(
     layout: TaskLayout | None,
     rig: StereoRigSpec,
     hand_pos: tuple[float, float, float] = HAND_START,
+    lights: int = 0,
 ) -> mjcf.RootElement:
     """Builds the MJCF of a demonstration: the world of ``layout`` (the bare workcell when
     None), the gloved hand driven through a mocap weld, and the rig's cameras.
@@ -25,6 +29,9 @@ def compose_demo_scene(
         layout: The task's layout.
         rig: The stereo rig; its resolution sets the offscreen buffer.
         hand_pos: Where the hand's frame starts [m].
+        lights: Number of directional lights the scene should have: shadowless lights
+            named ``added_light_<i>`` are added until the workcell's own reach it (fewer
+            are never removed).
     """
     root = compose_world(layout.objects if layout else (), layout.targets if layout else (),
                          offscreen=(rig.width, rig.height))
@@ -44,4 +51,8 @@ def compose_demo_scene(
     )
 
     add_rig_cameras(root.worldbody, rig)
+    for i in range(len(root.find_all("light")), lights):
+        root.worldbody.add("light", name=f"{ADDED_LIGHT_PREFIX}{i}", directional="true", castshadow="false",
+                           pos=[0.0, 0.0, 2.0], dir=[0.0, 0.0, -1.0], diffuse=[0.0, 0.0, 0.0],
+                           specular=[0.0, 0.0, 0.0])
     return root

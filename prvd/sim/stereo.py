@@ -96,7 +96,8 @@ def add_rig_cameras(worldbody, spec: StereoRigSpec) -> None:
 
 
 def camera_from_model(
-    model: mujoco.MjModel, data: mujoco.MjData, name: str, width: int, height: int
+    model: mujoco.MjModel, data: mujoco.MjData, name: str, width: int, height: int, *,
+    fovy_deg: float | None = None, dist: np.ndarray | None = None,
 ) -> Camera:
     """The exact OpenCV calibration of a MuJoCo camera as it is rendered.
 
@@ -110,6 +111,10 @@ def camera_from_model(
         name: Camera name in the model.
         width: Rendered width in [px].
         height: Rendered height in [px].
+        fovy_deg: Vertical field of view in [deg] of the image, when it is not the MuJoCo
+            camera's own (a distorted image remapped from a wider pinhole render,
+            :class:`prvd.sim.sensor.Lens`).
+        dist: (5,) OpenCV distortion coefficients of that image; zeros when None.
     """
     cam = model.camera(name)
     if cam.fovy[0] <= 0:
@@ -117,12 +122,16 @@ def camera_from_model(
     xmat = data.cam(name).xmat.reshape(3, 3)  # columns: camera axes in the world frame
     R = np.stack([xmat[:, 0], -xmat[:, 1], -xmat[:, 2]])
     t = -R @ data.cam(name).xpos
-    K = intrinsics_from_fovy(float(cam.fovy[0]), width, height)
-    return Camera(name=name, width=width, height=height, K=K, dist=np.zeros(5), R=R, t=t)
+    K = intrinsics_from_fovy(float(cam.fovy[0]) if fovy_deg is None else fovy_deg, width, height)
+    return Camera(name=name, width=width, height=height, K=K,
+                  dist=np.zeros(5) if dist is None else np.asarray(dist, float), R=R, t=t)
 
 
 def rig_from_model(
-    model: mujoco.MjModel, data: mujoco.MjData, names, width: int, height: int
+    model: mujoco.MjModel, data: mujoco.MjData, names, width: int, height: int, *,
+    fovy_deg: float | None = None, dist: np.ndarray | None = None,
 ) -> StereoRig:
-    """The calibrated :class:`StereoRig` of the named MuJoCo cameras."""
-    return StereoRig(tuple(camera_from_model(model, data, n, width, height) for n in names))
+    """The calibrated :class:`StereoRig` of the named MuJoCo cameras (see
+    :func:`camera_from_model` for ``fovy_deg`` and ``dist``)."""
+    return StereoRig(tuple(camera_from_model(model, data, n, width, height, fovy_deg=fovy_deg, dist=dist)
+                           for n in names))
