@@ -420,7 +420,16 @@ def test_a_conditions_file_starts_from_its_preset():
     assert load_conditions(None) == PRESETS["clean"] and load_conditions("lab") is PRESETS["lab"]
 
 
-def test_readme_documents_every_knob():
+def test_readme_and_module_docstring_document_every_knob():
+    import prvd.sim.conditions as module
+
+    for cls in (LightingConditions, MarkerConditions, CameraConditions):
+        for name, (spec, default) in cls.knobs().items():
+            pattern = rf"^``{cls.section}\.{name}``\s+(\S+)\s+(\[[^]]+\])\s+(\S+)$"
+            row = re.search(pattern, module.__doc__, re.M)
+            assert row, f"module docstring lacks {cls.section}.{name}"
+            expected = (spec.unit or "1", f"[{spec.lo:g}, {spec.hi:g}]", f"{default:g}")
+            assert row.groups() == expected, row.groups()
     text = README.read_text()
     section = text[text.index("## Imaging conditions"):]
     section = section[: section.index("\n## ", 3)]

@@ -13,11 +13,51 @@ A :class:`Conditions` has four sections, each a frozen dataclass of knobs:
 - ``scene`` (:class:`prvd.sim.dressing.SceneConditions`): dressing of the scene (textures,
   clutter, distractors, an occluder), see :mod:`prvd.sim.dressing`.
 
-Every knob has a unit, a range and a default (the tables in the README's "Imaging
-conditions" section and each field's ``metadata["knob"]``). A knob's value is a number or a
-``[lo, hi]`` range; a range is drawn uniformly per demo (integers inclusive) from a stream of
-the demo's seed keyed by the knob's name, so a knob's draw does not change when other knobs
-are added or changed, and the draws never touch the stream that scripts the demonstration.
+Every knob has a unit, a range and a default (``clean``); each field's ``metadata["knob"]``
+says what it does, and the README's "Imaging conditions" section tabulates them with the
+presets' values:
+
+=================================  ====  =============  =======
+knob                               unit  range          default
+=================================  ====  =============  =======
+``lighting.count``                 1     [1, 4]         2
+``lighting.azimuth_deg``           deg   [-180, 180]    0
+``lighting.jitter_deg``            deg   [0, 60]        0
+``lighting.intensity``             1     [0, 4]         1
+``lighting.specular``              1     [0, 1]         0.1
+``lighting.colour_temperature_K``  K     [1667, 25000]  6500
+``lighting.ambient``               1     [0, 1]         0.35
+``lighting.headlight``             1     [0, 1]         0.35
+``lighting.drift``                 1     [0, 0.5]       0
+``lighting.drift_period_s``        s     [1, 600]       30
+``lighting.flicker``               1     [0, 0.5]       0
+``lighting.flicker_hz``            Hz    [1, 240]       100
+``lighting.shadow_map_px``         px    [0, 8192]      0
+``markers.emission``               1     [0, 1]         0.35
+``markers.specular``               1     [0, 1]         0.2
+``markers.shininess``              1     [0, 1]         0.5
+``camera.exposure_ev``             EV    [-4, 4]        0
+``camera.gain``                    1     [1, 64]        1
+``camera.full_well_e``             e-    [0, 500000]    0
+``camera.read_noise_e``            e-    [0, 100]       0
+``camera.wb_red``                  1     [0.25, 4]      1
+``camera.wb_blue``                 1     [0.25, 4]      1
+``camera.vignetting``              1     [0, 0.9]       0
+``camera.shutter_deg``             deg   [0, 360]       0
+``camera.blur_samples``            1     [2, 32]        5
+``camera.k1``                      1     [-1, 1]        0
+``camera.k2``                      1     [-1, 1]        0
+``camera.p1``                      1     [-0.1, 0.1]    0
+``camera.p2``                      1     [-0.1, 0.1]    0
+``camera.k3``                      1     [-1, 1]        0
+``camera.jpeg_quality``            %     [0, 100]       0
+``camera.mp4_quality``             %     [0, 100]       0
+=================================  ====  =============  =======
+
+A knob's value is a number or a ``[lo, hi]`` range; a range is drawn uniformly per demo
+(integers inclusive) from a stream of the demo's seed keyed by the knob's name, so a knob's
+draw does not change when other knobs are added or changed, and the draws never touch the
+stream that scripts the demonstration.
 ``Conditions.draw(seed)`` returns the conditions with every range replaced by its draw; the
 generator records them in ``meta.json`` under ``conditions``.
 
