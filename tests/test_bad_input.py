@@ -7,15 +7,18 @@ from prvd.cli import main
 from prvd.demo import DemoReader
 from prvd.errors import OutputExistsError, UnknownNameError
 from prvd.sim import StereoRigSpec, generate_demo, generate_demos
+from prvd.world import TASKS
 
 RIG = StereoRigSpec(width=64, height=48)
 
 
 def test_unknown_task_lists_valid_ones(tmp_path, capsys):
-    with pytest.raises(UnknownNameError, match="pick_place, stack"):
+    valid = ", ".join(sorted(TASKS))
+    assert "pick_place" in valid and "stack" in valid
+    with pytest.raises(UnknownNameError, match=valid):
         generate_demos("juggle", demos=1, out=tmp_path / "x", progress=False)
     assert main(["generate", "--task", "juggle", "--out", str(tmp_path / "y"), "-q"]) == 2
-    assert "pick_place, stack" in capsys.readouterr().err
+    assert valid in capsys.readouterr().err
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
 
 
