@@ -1,14 +1,23 @@
-"""Benchmark marker tracking: stereo frames per second, windowed versus full-frame
-segmentation, and HOS clustering against scikit-learn's KMeans, measured in one run.
+"""Benchmark marker tracking: accuracy against the targets per imaging condition, tracking speed
+(windowed and full-frame, decoding included), and HOS clustering against scikit-learn's KMeans,
+every ratio measured in one run.
 
-Pins itself to one core. Generates a 640x480 pick_place demo (or takes --demo), tracks it
-with predicted windows and with full-frame segmentation every frame, and fits and
-classifies its first frame with HOS and with scikit-learn's KMeans on the same pixels.
+Pins itself to one core. For each imaging condition the generator offers (``clean``, and
+``lab`` and ``hard`` where ``prvd generate --conditions`` exists) it generates one 640x480,
+30 fps demo of each task of the default set (or reuses them from ``--cache``), tracks them and
+scores the tracks against truth: 3-D RMS and max error over the measured frames, the oracle
+floor, coverage (frames measured in both views among those where both views show at least
+half of the marker) and false two-view measurements (status "both" where a view does not show
+the marker), each against the target. Then, on the first demo of each condition: stereo frames
+per second of windowed and full-frame tracking and of PNG decoding alone, and the fit of the
+colour clustering on 20 000 pixels of the first frame plus the classification of the frame,
+HOS (c = 11) against KMeans, with the F1 of both HOS evaluations (the polynomial form and the
+per-pixel form of eq. 2) against the truth masks.
 """
 
 import argparse
+import inspect
 import os
-import tempfile
 import time
 from pathlib import Path
 
@@ -16,55 +25,184 @@ import numpy as np
 
 from prvd.demo import DemoReader
 from prvd.sim import generate_demo
-from prvd.vision import TrackerConfig, make_clusterer, track_demo
+from prvd.vision import TrackerConfig, track_demo, truth_report
+from prvd.vision.clustering import HOSClustering
+from prvd.vision.colour_model import MarkerColourModel
+from prvd.world import TASKS
+
+# The targets of issue 10 per condition: (RMS [mm] or None, RMS over oracle or None,
+# max [mm], coverage, false two-view measurements).
+TARGETS = {
+    "clean": (None, 1.3, 10.0, 0.98, 0),
+    "lab": (2.0, 1.3, 15.0, 0.95, 0),
+    "hard": (3.0, None, 15.0, 0.90, 0),
+}
+
+
+def _conditions_available() -> list[str]:
+    if "conditions" not in inspect.signature(generate_demo).parameters:
+        return ["clean"]
+    from prvd.sim.conditions import PRESETS
+
+    return [c for c in TARGETS if c in PRESETS]
+
+
+def _demo(cache: Path, condition: str, task: str, seed: int) -> Path:
+    path = cache / condition / f"{task}_{seed}"
+    if not (path / "meta.json").is_file():
+        extra = {"conditions": condition} if condition != "clean" else {}
+        generate_demo(task, seed, path, overwrite=True, **extra)
+    return path
+
+
+def _pooled(reports) -> dict:
+    """Error, coverage and false measurements pooled over demos (sample-weighted)."""
+    n = sum(r.error.n for r in reports)
+    rms = float(np.sqrt(sum(r.error.rms_mm**2 * r.error.n for r in reports) / n)) if n else float("nan")
+    on = sum(r.oracle.n for r in reports)
+    oracle = (float(np.sqrt(sum(r.oracle.rms_mm**2 * r.oracle.n for r in reports) / on)) if on
+              else float("nan"))
+    views = sum(r.in_view for r in reports)
+    return {
+        "rms": rms, "oracle": oracle, "max": max(r.error.max_mm for r in reports),
+        "coverage": sum(r.coverage * r.in_view for r in reports) / views if views else float("nan"),
+        "false": sum(r.false_two_view for r in reports),
+    }
+
+
+def _verdict(ok: bool) -> str:
+    return "ok  " if ok else "MISS"
+
+
+def _accuracy(condition: str, dirs: list[Path]) -> list[str]:
+    reports = []
+    lines = [f"{condition}: {len(dirs)} demos ({', '.join(d.name for d in dirs)})"]
+    for d in dirs:
+        demo = DemoReader(d)
+        r = truth_report(track_demo(demo), demo)
+        reports.append(r)
+        lines.append(f"  {d.name:14s} RMS {r.error.rms_mm:6.2f} mm (oracle {r.oracle.rms_mm:.2f}), "
+                     f"max {r.error.max_mm:6.2f} mm, coverage {r.coverage:.3f}, "
+                     f"false two-view {r.false_two_view}")
+    p = _pooled(reports)
+    rms_t, ratio_t, max_t, cov_t, false_t = TARGETS[condition]
+    ratio = p["rms"] / p["oracle"]
+    lines.append(f"  all: RMS {p['rms']:.2f} mm = {ratio:.2f} x oracle {p['oracle']:.2f} mm, "
+                 f"max {p['max']:.2f} mm, coverage {p['coverage']:.3f}, false two-view {p['false']}")
+    checks = []
+    if rms_t is not None:
+        checks.append(f"RMS <= {rms_t} mm: {_verdict(p['rms'] <= rms_t)}")
+    if ratio_t is not None:
+        checks.append(f"RMS <= {ratio_t} x oracle: {_verdict(ratio <= ratio_t)}")
+    checks += [f"max <= {max_t} mm: {_verdict(p['max'] <= max_t)}",
+               f"coverage >= {cov_t}: {_verdict(p['coverage'] >= cov_t)}",
+               f"false two-view = {false_t}: {_verdict(p['false'] <= false_t)}"]
+    lines.append("  targets: " + "; ".join(checks))
+    return lines
+
+
+def _speed(path: Path, method: str) -> list[str]:
+    demo = DemoReader(path)
+    rates = {}
+    for label, cfg in (("windowed", TrackerConfig(method=method)),
+                       ("full frame", TrackerConfig(method=method, full_frame=True))):
+        start = time.perf_counter()
+        track_demo(demo, cfg)
+        rates[label] = demo.n_frames / (time.perf_counter() - start)
+    start = time.perf_counter()
+    for _ in zip(*(demo.frames(c) for c in demo.cameras[:2])):
+        pass
+    decode = demo.n_frames / (time.perf_counter() - start)
+    return [
+        f"  tracking ({method}), decoding included: windowed {rates['windowed']:.1f} stereo frames/s, "
+        f"full frame {rates['full frame']:.1f}; windowed / full-frame = "
+        f"{rates['windowed'] / rates['full frame']:.1f}x",
+        f"  PNG decoding alone: {decode:.1f} stereo frames/s (tracking proper takes "
+        f"{1e3 * (1 / rates['windowed'] - 1 / decode):.1f} ms a stereo frame)",
+    ]
+
+
+def _f1(model: MarkerColourModel, demo: DemoReader, frames: dict) -> np.ndarray:
+    """Per-marker pixel F1 of a colour model's clustering (its marker clusters) on ``frames``."""
+    M = len(demo.markers)
+    lut = np.zeros(model.clusterer.n_clusters, np.uint8)
+    for j, owner in enumerate(model.cluster_owner):
+        if owner >= 0:
+            lut[j] = owner + 1
+    tp, fp, fn = np.zeros(M), np.zeros(M), np.zeros(M)
+    for k, views in frames.items():
+        for cam, image in zip(demo.cameras[:2], views):
+            pred = lut[model.clusterer.predict(image.reshape(-1, 3)).reshape(image.shape[:2])]
+            truth = demo.mask(cam, k)
+            for i in range(M):
+                p, t = pred == i + 1, truth == i + 1
+                tp[i] += np.sum(p & t)
+                fp[i] += np.sum(p & ~t)
+                fn[i] += np.sum(~p & t)
+    return 2 * tp / np.maximum(2 * tp + fp + fn, 1)
+
+
+def _clustering(path: Path) -> list[str]:
+    from sklearn.cluster import KMeans
+
+    demo = DemoReader(path)
+    wanted = set(np.linspace(0, demo.n_frames - 1, 4).round().astype(int).tolist()) | {0}
+    streams = zip(*(demo.frames(c) for c in demo.cameras[:2]))
+    frames = {k: list(v) for k, v in enumerate(streams) if k in wanted}
+    frame = frames[0][0]
+    pixels = frame.reshape(-1, 3).astype(float)
+    sample = pixels[np.random.default_rng(0).choice(len(pixels), 20000, replace=False)]
+    c = len(demo.markers) + 6
+
+    def timed(fit_predict):
+        start = time.perf_counter()
+        fit_predict()
+        return time.perf_counter() - start
+
+    t_km = timed(lambda: KMeans(n_clusters=c, n_init=1, random_state=0).fit(sample).predict(pixels))
+    t_hos = timed(lambda: HOSClustering(n_clusters=c).fit(sample).predict(pixels))
+    t_ref = timed(lambda: HOSClustering(n_clusters=c, fast=False, tol=0.0).fit(sample).predict(pixels))
+    lines = [f"  fit on 20k pixels + classify one frame, c = {c}: KMeans {1e3 * t_km:.0f} ms, HOS "
+             f"{1e3 * t_hos:.0f} ms ({t_hos / t_km:.1f}x KMeans), HOS per-pixel eq. 2 without the "
+             f"polynomial form or tolerance {1e3 * t_ref:.0f} ms ({t_ref / t_km:.1f}x)"]
+    # The same segmentation: the marker colour model with either HOS evaluation, scored by F1.
+    f1 = {}
+    for label, fast, tol in (("polynomial", True, None), ("per-pixel", False, 0.0)):
+        extra = {} if tol is None else {"tol": tol}
+        def factory(n, seed=0, fast=fast, extra=extra, **kw):
+            return HOSClustering(n, seed=seed, fast=fast, **extra, **kw)
+
+        model = MarkerColourModel.fit(frames[0], demo.markers, clusterer_factory=factory)
+        f1[label] = _f1(model, demo, frames)
+    gap = float(np.max(np.abs(f1["polynomial"] - f1["per-pixel"])))
+    lines.append(f"  marker F1 against the truth masks ({len(frames)} stereo frames): polynomial "
+                 f"{np.round(f1['polynomial'], 3).tolist()}, per-pixel "
+                 f"{np.round(f1['per-pixel'], 3).tolist()}; largest difference {gap:.4f} "
+                 f"(target <= 0.01: {_verdict(gap <= 0.01)})")
+    return lines
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--demo", help="a demo dir to track (default: generate one)")
+    parser.add_argument("--cache", default="runs/benchmark_tracking",
+                        help="folder of generated demos, reused when present (default: %(default)s)")
+    parser.add_argument("--tasks", default=",".join(TASKS), help="comma-separated tasks (default: all)")
+    parser.add_argument("--conditions", default=None,
+                        help="comma-separated conditions (default: every one the generator offers)")
+    parser.add_argument("--seed", type=int, default=0, help="demo seed (default: 0)")
     parser.add_argument("--method", default="hos", choices=("hos", "mahalanobis", "euclidean"))
     args = parser.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(args.demo) if args.demo else generate_demo("pick_place", 0, Path(tmp) / "d")
-        demo = DemoReader(path)
-        rows = []
-        for label, cfg in (("windowed", TrackerConfig(method=args.method)),
-                           ("full frame", TrackerConfig(method=args.method, full_frame=True))):
-            start = time.perf_counter()
-            track_demo(demo, cfg)
-            wall = time.perf_counter() - start
-            rows.append((label, demo.n_frames / wall))
-        # Decoding alone, for reference.
-        start = time.perf_counter()
-        for _ in zip(*(demo.frames(c) for c in demo.cameras[:2])):
-            pass
-        decode = demo.n_frames / (time.perf_counter() - start)
-
-        frame = next(demo.frames(demo.cameras[0]))
-        pixels = frame.reshape(-1, 3).astype(float)
-        sample = pixels[np.random.default_rng(0).choice(len(pixels), 20000, replace=False)]
-        c = len(demo.markers) + 6
-        start = time.perf_counter()
-        hos = make_clusterer("hos", n_clusters=c).fit(sample)
-        hos.predict(pixels)
-        t_hos = time.perf_counter() - start
-        from sklearn.cluster import KMeans
-
-        start = time.perf_counter()
-        km = KMeans(n_clusters=c, n_init=1, random_state=0).fit(sample)
-        km.predict(pixels)
-        t_km = time.perf_counter() - start
-
-    print(f"demo: {demo.n_frames} stereo frames at {demo.rig[0].width}x{demo.rig[0].height}, one core")
-    for label, fps in rows:
-        print(f"prvd track ({label:10s}, {args.method}): {fps:7.1f} stereo frames/s, decoding included")
-    print(f"windowed / full-frame speed ratio: {rows[0][1] / rows[1][1]:.1f}x")
-    print(f"PNG decoding alone: {decode:.1f} stereo frames/s")
-    print(f"fit on 20k pixels + classify one frame, c={c}: HOS {1e3 * t_hos:.0f} ms, "
-          f"scikit-learn KMeans {1e3 * t_km:.0f} ms (ratio {t_hos / t_km:.1f})")
+    conditions = args.conditions.split(",") if args.conditions else _conditions_available()
+    tasks = args.tasks.split(",")
+    cache = Path(args.cache)
+    print(f"640x480, 30 fps, one core; tasks {', '.join(tasks)}; conditions {', '.join(conditions)}")
+    for condition in conditions:
+        dirs = [_demo(cache, condition, task, args.seed) for task in tasks]
+        print("\n".join(_accuracy(condition, dirs)))
+        print("\n".join(_speed(dirs[0], args.method)))
+        print("\n".join(_clustering(dirs[0])))
 
 
 if __name__ == "__main__":

@@ -76,8 +76,11 @@ def test_partly_hidden_marker_is_measured_by_its_visible_arc(demo_set, tmp_path)
     assert 0.25 <= min(hidden.values()) and max(hidden.values()) <= 0.8  # the card hides what it should
     plain, covered = track_demo(src), track_demo(demo)
     ks = list(span)
-    # The cut view is used, not dropped: measured in both views.
-    assert (covered.status[ks, m] == MEASURED_BOTH).mean() >= 0.8, covered.status[ks, m]
+    # The cut view is used, not dropped: measured in both views while at least a third of the
+    # marker shows (MIN_ARC_DEG of outline and more).
+    third = [k for k in ks if hidden[k] <= 0.65]
+    assert len(third) >= 12
+    assert (covered.status[third, m] == MEASURED_BOTH).mean() >= 0.8, covered.status[ks, m]
     err_plain = np.linalg.norm(plain.position[ks, m] - truth["markers"][ks, m], axis=1)
     diff = covered.position[ks, m] - truth["markers"][ks, m]
     err_card = np.linalg.norm(diff, axis=1)

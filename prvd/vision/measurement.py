@@ -22,9 +22,10 @@ how round the blob must be. Against it each blob is one of:
   little darker all round), or, if the visible arc reaches beyond that circle, the predicted
   outline's (the lit side of a sphere lit from aside reaches it, the dark side is lost).
   Its covariance follows from the arc, σ_e² (Σ n nᵀ)⁻¹ over the inliers' normals n, plus the
-  centre's sensitivity to the radius, g = −(Σ n nᵀ)⁻¹ Σ n, times the radius's uncertainty:
-  a short arc constrains the centre little across it, and the measurement weighs
-  accordingly.
+  centre's sensitivity to the radius, g = −(Σ n nᵀ)⁻¹ Σ n, times the radius's uncertainty,
+  plus the scatter of the centres of the rival candidates that fit nearly as well: a short
+  or ragged arc (a marker cut by a round finger) admits many circles, constrains the centre
+  little across it, and the measurement weighs accordingly.
 - **rejected**: too small (``MIN_FILL``), too large (``MAX_FILL``: merged with something of
   the same colour, or not a marker), points outside the fitted circle, or an arc too short
   (``MIN_ARC_DEG``) to fix a centre.
@@ -58,7 +59,7 @@ MAX_FILL = 1.4
 # Outline points (pixel centres of the boundary pixels) lie half a pixel inside the outline.
 EDGE_INSET = 0.5
 # Arc fit: a point is on the circle within this [px]; outside it beyond OUTSIDE_TOL [px].
-ARC_TOL = 1.0
+ARC_TOL = 0.75
 OUTSIDE_TOL = 1.5
 MIN_ARC_DEG = 100.0  # shorter arcs leave the centre unfixed across them
 MIN_ARC_POINTS = 8
@@ -67,6 +68,11 @@ EDGE_SIGMA = 0.5  # [px] noise of an outline point
 OPEN_MIN_AREA = 20  # [px] smaller blobs (a marker of under 2.5 px radius) are not opened
 _CROSS = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
 RADIUS_SIGMA = 0.04  # relative uncertainty of the predicted radius (κ, depth)
+AMBIGUITY_SCORE = 2  # candidates within this many outline points of the best are its rivals
+# An outline point's normal from its tangent over ±2 points of a pixel outline scatters by
+# ~20 deg; one farther than this from the radial direction is not on the arc.
+NORMAL_TOL_DEG = 20.0
+_COS_NORMAL = math.cos(math.radians(NORMAL_TOL_DEG))
 
 
 class BlobMeasurement(NamedTuple):
@@ -113,6 +119,12 @@ def _outline(blob: Blob) -> tuple[np.ndarray, float] | None:
     return contour, filled
 
 
+def _inverse(S: np.ndarray) -> tuple[np.ndarray, float]:
+    """Inverse of a 2x2 shape matrix and its geometric-mean radius √|det S| [px]."""
+    det = float(S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0])
+    return np.array([[S[1, 1], -S[0, 1]], [-S[1, 0], S[0, 0]]]) / det, math.sqrt(abs(det))
+
+
 def blob_fill(blob: Blob, predicted: SphereImage) -> float:
     """Filled area of a blob over the predicted area of the whole marker (NaN without a mask)."""
     got = _outline(blob)
@@ -150,8 +162,7 @@ def measure_blob(
     on_border = ((points[:, 0] <= 0) | (points[:, 1] <= 0) | (points[:, 0] >= w - 1)
                  | (points[:, 1] >= h - 1))
     S = predicted.shape * math.sqrt(kappa)  # the segmented outline: u -> c + S u
-    S_inv = np.linalg.inv(S)
-    r = math.sqrt(abs(np.linalg.det(S)))
+    S_inv, r = _inverse(S)
     rho = max(r - EDGE_INSET, 0.5) / r  # outline points' radius in the unit frame
     if not on_border.any() and abs(fill / kappa - 1.0) <= WHOLE_FILL:
         centroid = (np.asarray(blob.centroid, float) if filled - blob.area < 0.5
@@ -160,22 +171,31 @@ def measure_blob(
         if np.max(np.abs(radial - radial.mean())) <= ROUND_TOL:
             return BlobMeasurement(centroid, np.eye(2) * pixel_sigma**2, "whole", float(fill), 360.0,
                                    len(points))
-    arc = points[~on_border]
+    # Outward normals of the outline from its tangents (the contour is ordered): a point is on
+    # the marker's arc only if its normal points away from the circle's centre, which tells a
+    # short straight or concave cut from an arc of the marker's radius.
+    n = len(points)
+    tangent = points[(np.arange(n) + 2) % n] - points[(np.arange(n) - 2) % n]
+    outward = np.stack([tangent[:, 1], -tangent[:, 0]], axis=1)
+    if np.sum(np.einsum("ij,ij->i", outward, points - points.mean(axis=0))) < 0:
+        outward = -outward
+    arc, arc_normals = points[~on_border], outward[~on_border]
     if len(arc) < MIN_ARC_POINTS:
         return None
     fit = None
     for scale in dict.fromkeys((math.sqrt(kappa), 1.0)):  # κ's outline, then the full one
         S = predicted.shape * scale
-        S_inv = np.linalg.inv(S)
-        r = math.sqrt(abs(np.linalg.det(S)))
+        S_inv, r = _inverse(S)
         rho = max(r - EDGE_INSET, 0.5) / r
         u = (arc - predicted.centre) @ S_inv.T  # the outline in the unit frame, about the prediction
-        fit = _fit_arc(u, rho, ARC_TOL / r, OUTSIDE_TOL / r)
+        nu = arc_normals @ S  # normals are covectors: they map by Sᵀ
+        nu /= np.maximum(np.linalg.norm(nu, axis=1, keepdims=True), 1e-12)
+        fit = _fit_arc(u, nu, rho, ARC_TOL / r, OUTSIDE_TOL / r)
         if fit is not None:
             break
     if fit is None:
         return None
-    c_u, inliers = fit
+    c_u, inliers, spread = fit
     normals = u[inliers] - c_u
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     angles = np.sort(np.arctan2(normals[:, 1], normals[:, 0]))
@@ -186,17 +206,21 @@ def measure_blob(
     info = normals.T @ normals
     info_inv = np.linalg.inv(info)
     g = -info_inv @ normals.sum(axis=0)
-    cov_u = (EDGE_SIGMA / r) ** 2 * info_inv + (RADIUS_SIGMA * rho) ** 2 * np.outer(g, g)
+    cov_u = (EDGE_SIGMA / r) ** 2 * info_inv + (RADIUS_SIGMA * rho) ** 2 * np.outer(g, g) + spread
     centre = predicted.centre + S @ c_u
     covariance = S @ cov_u @ S.T + np.eye(2) * pixel_sigma**2
     return BlobMeasurement(centre, covariance, "cut", float(fill), arc_deg, int(inliers.sum()))
 
 
 def _fit_arc(
-    u: np.ndarray, rho: float, tol: float, outside_tol: float
-) -> tuple[np.ndarray, np.ndarray] | None:
+    u: np.ndarray, normals: np.ndarray, rho: float, tol: float, outside_tol: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Centre (2,) of the circle of radius ``rho`` through most points ``u`` (n, 2) with none
-    outside it, and the inlier mask; None if no candidate has enough inliers."""
+    outside it, the inlier mask, and the (2, 2) scatter of the centres of the candidates that
+    fit almost as well (within ``AMBIGUITY_SCORE`` points): a short or ragged arc admits many
+    circles, and the measurement must say so. A point is on a circle when it lies within
+    ``tol`` of it and its outward normal (``normals``, unit) is within ``NORMAL_TOL_DEG`` of
+    the circle's radial direction. None if no candidate has enough inliers."""
     n = len(u)
     pick = np.unique(np.linspace(0, n - 1, min(n, MAX_ARC_POINTS)).round().astype(int))
     q = u[pick]
@@ -211,8 +235,10 @@ def _fit_arc(
     perp = np.stack([-chord[:, 1], chord[:, 0]], axis=1) / length[:, None]
     height = np.sqrt(np.maximum(rho * rho - 0.25 * length * length, 0.0))[:, None]
     centres = np.concatenate([mid + height * perp, mid - height * perp])
-    d = np.linalg.norm(u[None, :, :] - centres[:, None, :], axis=2)  # (candidates, n)
-    on = np.abs(d - rho) <= tol
+    radial = u[None, :, :] - centres[:, None, :]  # (candidates, n, 2)
+    d = np.linalg.norm(radial, axis=2)
+    facing = np.einsum("cnk,nk->cn", radial, normals) >= _COS_NORMAL * d
+    on = (np.abs(d - rho) <= tol) & facing
     out = d > rho + outside_tol
     score = on.sum(axis=1) - 4 * out.sum(axis=1)
     best = int(np.argmax(score))
@@ -220,6 +246,8 @@ def _fit_arc(
     inliers = on[best]
     if inliers.sum() < MIN_ARC_POINTS or out[best].any():
         return None
+    rivals = centres[(score >= score[best] - AMBIGUITY_SCORE) & ~out.any(axis=1)]
+    spread = np.cov(rivals.T, bias=True) if len(rivals) > 1 else np.zeros((2, 2))
     for _ in range(5):  # Gauss-Newton on the inliers, radius fixed
         diff = u[inliers] - c
         dist = np.linalg.norm(diff, axis=1)
@@ -230,7 +258,7 @@ def _fit_arc(
         if np.max(np.abs(step)) < 1e-6:
             break
     d = np.linalg.norm(u - c, axis=1)
-    inliers = np.abs(d - rho) <= tol
+    inliers = (np.abs(d - rho) <= tol) & (np.einsum("nk,nk->n", u - c, normals) >= _COS_NORMAL * d)
     if inliers.sum() < MIN_ARC_POINTS or np.any(d > rho + outside_tol):
         return None
-    return c, inliers
+    return c, inliers, spread

@@ -48,8 +48,17 @@ def _label(image: np.ndarray, text: str, org: tuple[int, int], scale: float = 0.
     cv2.putText(image, text, (x, y), FONT, scale, TEXT_RGB, 1, cv2.LINE_AA)
 
 
-def compose(report: FrameReport, frames: list[np.ndarray], markers: MarkerSet) -> np.ndarray:
-    """The overlay of one stereo frame: (h, C·w, 3) uint8 RGB, the views side by side."""
+def compose(report: FrameReport, frames: list[np.ndarray], markers: MarkerSet,
+            crops: list[tuple[int, int, int, int]] | None = None) -> np.ndarray:
+    """The overlay of one stereo frame: (h, C·w, 3) uint8 RGB, the views side by side.
+
+    Args:
+        report: The tracker's report of the frame.
+        frames: The C views (h, w, 3) uint8 RGB.
+        markers: The marker set (names).
+        crops: Per view, a box (x0, y0, x1, y1) in [px] to cut out after drawing (all of one
+            size), to show the hand larger; the whole views when None.
+    """
     views = []
     for c, frame in enumerate(frames):
         image = np.ascontiguousarray(frame, dtype=np.uint8).copy()
@@ -82,6 +91,9 @@ def compose(report: FrameReport, frames: list[np.ndarray], markers: MarkerSet) -
                 cv2.circle(image, measured, 2, MEASURED_RGB, -1)
                 if view.kind == "cut":
                     cv2.circle(image, measured, 5, MEASURED_RGB, 1, cv2.LINE_AA)
+        if crops is not None:
+            x0, y0, x1, y1 = crops[c]
+            image = image[y0:y1, x0:x1]
         views.append(image)
     out = np.concatenate(views, axis=1)
     _label(out, f"frame {report.index}   t = {report.time:.3f} s", (6, 16), 0.5)

@@ -36,6 +36,7 @@ Step X (each demonstration) is :func:`track_demo` called per demo dir.
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
@@ -63,7 +64,8 @@ GATE_PAIR = 10.8
 # the views' different rasterisation; added to each view's measurement covariance there.
 PAIR_SIGMA = 1.0
 # A marker's fill ratio κ (segmented over predicted area of a whole marker) stays in this
-# range; shading can darken a sphere's rim out of its cluster, but no marker loses half.
+# range; shading can darken a sphere's rim out of its cluster (κ ≈ 0.87 in the lab
+# conditions, measured), but no marker loses half.
 KAPPA_RANGE = (0.5, 1.3)
 KAPPA_RATE = 0.1  # weight of a new whole blob's fill in the running κ
 WHOLE_ARC_DEG = 330.0  # a blob showing this much of its outline [deg] shows the whole marker
@@ -248,17 +250,36 @@ class StereoTracker:
             out.append(find_blobs(labels == m + 1, window, self.config.min_area))
         return out
 
-    def _pair_consistent(self, pixels: np.ndarray, covariances: np.ndarray) -> np.ndarray | None:
-        """The 3-D point of a stereo pair of measurements if they agree (χ² of the
-        reprojection residuals against their covariances), else None."""
-        p = triangulate(self.cameras, pixels)
-        if not np.all(np.isfinite(p)) or any(cam.to_camera(p)[2] <= 0.05 for cam in self.cameras):
+    def _pair_consistent(self, pixels: np.ndarray, covariances: np.ndarray,
+                         start: np.ndarray) -> np.ndarray | None:
+        """The 3-D point of a stereo pair of measurements if they agree, else None.
+
+        The point minimising the weighted reprojection error, by Gauss–Newton from ``start``
+        (the prediction) with the cameras' scalar projection; the pair agrees when the χ² of
+        its residuals against their covariances (plus ``PAIR_SIGMA``) is within ``GATE_PAIR``.
+        """
+        weights = [np.linalg.inv(cov + np.eye(2) * PAIR_SIGMA**2) for cov in covariances]
+        p = np.asarray(start, dtype=float).copy()
+        chi2 = math.inf
+        for _ in range(3):  # from the prediction, a pixel or two off: converged in two steps
+            JtWJ, JtWr, chi2 = np.zeros((3, 3)), np.zeros(3), 0.0
+            for cam, z, W in zip(self.cameras, pixels, weights):
+                hit = cam.project_point(p)
+                if hit is None:
+                    return None
+                uv, J = hit
+                r = z - uv
+                JtW = J.T @ W
+                JtWJ += JtW @ J
+                JtWr += JtW @ r
+                chi2 += float(r @ W @ r)
+            step = np.linalg.solve(JtWJ, JtWr)
+            if float(np.max(np.abs(step))) < 1e-5:
+                break  # chi2 is that of p itself
+            p += step
+        if chi2 > GATE_PAIR or any(cam.to_camera(p)[2] <= 0.05 for cam in self.cameras):
             return None
-        chi2 = 0.0
-        for cam, px, cov in zip(self.cameras, pixels, covariances):
-            r = cam.project(p) - px
-            chi2 += float(r @ np.linalg.solve(cov + np.eye(2) * PAIR_SIGMA**2, r))
-        return p if chi2 <= GATE_PAIR else None
+        return p
 
     def _start(self, m: int, p: np.ndarray, kappa: np.ndarray) -> None:
         c = self.config
@@ -297,8 +318,11 @@ class StereoTracker:
             # showing a third of the marker's outline.
             meas, kappa = [], self.tracks[m].kappa.copy()
             for v, (bl, im) in enumerate(zip((a, b), images)):
-                fill = float(np.clip(blob_fill(bl, im), *KAPPA_RANGE))
-                mm = measure_blob(bl, im, self._image_size, kappa=fill, pixel_sigma=self.config.pixel_sigma)
+                fill = blob_fill(bl, im)
+                mm = None
+                if KAPPA_RANGE[0] <= fill <= KAPPA_RANGE[1]:
+                    mm = measure_blob(bl, im, self._image_size, kappa=fill,
+                                      pixel_sigma=self.config.pixel_sigma)
                 if mm is not None and mm.kind == "whole":
                     kappa[v] = fill
                 else:
@@ -403,7 +427,7 @@ class StereoTracker:
             pix, cov = stack(choice)
             if f.innovation_distance(pix, cov) ** 2 > (GATE_4DOF if n >= 2 else GATE_2DOF):
                 continue
-            p = self._pair_consistent(pix, cov) if n >= 2 else None
+            p = self._pair_consistent(pix, cov, f.position) if n >= 2 else None
             if n >= 2 and p is None:
                 continue
             options.append((choice, p))
