@@ -7,12 +7,14 @@ from .align import align_demonstrations as align_demonstrations
 from .align import dtw as dtw
 from .bundle import TrajectoryBundle as TrajectoryBundle
 from .effector import EffectorTrajectory as EffectorTrajectory
+from .effector import chordal_mean as chordal_mean
 from .effector import effector_from_tracks as effector_from_tracks
 from .effector import effector_from_truth as effector_from_truth
 from .pipeline import Learned as Learned
 from .pipeline import LearnedPath as LearnedPath
 from .pipeline import effector_from_demo as effector_from_demo
 from .pipeline import learn as learn
+from .pipeline import orientation_error as orientation_error
 from .primitives import Primitive as Primitive
 from .primitives import approximate as approximate
 from .segment import Segmentation as Segmentation

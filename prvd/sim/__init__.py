@@ -1,6 +1,10 @@
 """Data acquisition: a marker-gloved hand demonstrating the world's tasks before a virtual
 stereo rig."""
 
+from .conditions import Conditions as Conditions
+from .conditions import load_conditions as load_conditions
+from .dressing import SceneConditions as SceneConditions
+from .dressing import dress_scene as dress_scene
 from .generate import generate_demo as generate_demo
 from .generate import generate_demos as generate_demos
 from .hand import GlovedHand as GlovedHand

@@ -9,7 +9,10 @@ from .scene import scenes_dir as scenes_dir
 from .tasks import TASKS as TASKS
 from .tasks import Task as Task
 from .tasks import TaskLayout as TaskLayout
+from .tasks import TaskMonitor as TaskMonitor
+from .tasks import TaskResult as TaskResult
 from .tasks import get_task as get_task
+from .tasks import recorded_layout as recorded_layout
 from .workcell import PLACEMENTS as PLACEMENTS
 from .workcell import RobotBase as RobotBase
 from .workcell import as_base as as_base
