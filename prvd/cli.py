@@ -349,6 +349,12 @@ def _run_arguments(run: argparse.ArgumentParser) -> None:
     run.add_argument("--height", type=int, default=480, help="image height in px (default: 480)")
     run.add_argument("--placement", choices=("default", "singular"), default="default",
                      help="arm base: the default one, or one that brings the path near a singularity")
+    run.add_argument("--conditions", default="clean", metavar="NAME|FILE.json",
+                     help="imaging conditions of the demonstrations: clean (default), lab, hard or a "
+                     "prvd-conditions/1 JSON file (see prvd generate --help)")
+    run.add_argument("--layout-seed", type=int, default=None, metavar="N",
+                     help="draw the task's layout from seed N >= 0 for the demonstrations and the robot "
+                     "(default: the nominal layout)")
     run.add_argument("--overwrite", action="store_true", help="replace an existing run folder's results")
 
 
@@ -371,7 +377,8 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     t0 = time.perf_counter()
     paths = generate_demos(args.task, demos=args.demos, seed=args.seed, out=out / "demos",
                            overwrite=args.overwrite, rig=StereoRigSpec(width=args.width, height=args.height),
-                           progress=not console.quiet, layout_seed=getattr(args, "layout_seed", None))
+                           progress=not console.quiet, layout_seed=args.layout_seed,
+                           conditions=args.conditions)
     stages["generate"] = time.perf_counter() - t0
     # The robot executes in the layout the demonstrations were shown in (they all share it).
     _, layout = recorded_layout(json.loads((paths[0] / "meta.json").read_text()), str(paths[0] / "meta.json"))
@@ -470,7 +477,7 @@ def commands() -> list[Command]:
             "report.json (accuracy, singularities, joint-limit margins, collisions, object pose error, "
             "success) and prints a summary.",
             _execute_arguments, _execute,
-            inputs=lambda a: [a.program, a.path],
+            inputs=lambda a: [a.program, a.path, *(_demo_files(a.demo) if a.demo else [])],
             outputs=lambda a: [_execute_out(a), a.video],
         ),
         Command(
