@@ -11,8 +11,9 @@ half of the marker) and false two-view measurements (status "both" where a view 
 the marker), each against the target. Then, on the first demo of each condition: stereo frames
 per second of windowed and full-frame tracking and of PNG decoding alone, and the fit of the
 colour clustering on 20 000 pixels of the first frame plus the classification of the frame,
-HOS (c = 11) against KMeans, with the F1 of both HOS evaluations (the polynomial form and the
-per-pixel form of eq. 2) against the truth masks.
+HOS (c = 11) against KMeans, and the marker F1 against the truth masks of the tracker's
+segmentation with HOS as it runs (polynomial form, colour bins, tolerance) and with HOS exact
+(eq. 2 per pixel, distinct colours only, exact fixed point).
 """
 
 import argparse
@@ -123,16 +124,12 @@ def _speed(path: Path, method: str) -> list[str]:
 
 
 def _f1(model: MarkerColourModel, demo: DemoReader, frames: dict) -> np.ndarray:
-    """Per-marker pixel F1 of a colour model's clustering (its marker clusters) on ``frames``."""
+    """Per-marker pixel F1 of a colour model's segmentation (what the tracker sees) on ``frames``."""
     M = len(demo.markers)
-    lut = np.zeros(model.clusterer.n_clusters, np.uint8)
-    for j, owner in enumerate(model.cluster_owner):
-        if owner >= 0:
-            lut[j] = owner + 1
     tp, fp, fn = np.zeros(M), np.zeros(M), np.zeros(M)
     for k, views in frames.items():
         for cam, image in zip(demo.cameras[:2], views):
-            pred = lut[model.clusterer.predict(image.reshape(-1, 3)).reshape(image.shape[:2])]
+            pred = model.marker_labels(image)
             truth = demo.mask(cam, k)
             for i in range(M):
                 p, t = pred == i + 1, truth == i + 1
@@ -161,24 +158,24 @@ def _clustering(path: Path) -> list[str]:
 
     t_km = timed(lambda: KMeans(n_clusters=c, n_init=1, random_state=0).fit(sample).predict(pixels))
     t_hos = timed(lambda: HOSClustering(n_clusters=c).fit(sample).predict(pixels))
-    t_ref = timed(lambda: HOSClustering(n_clusters=c, fast=False, tol=0.0).fit(sample).predict(pixels))
+    exact = {"fast": False, "tol": 0.0, "bin_levels": 1}
+    t_ref = timed(lambda: HOSClustering(n_clusters=c, **exact).fit(sample).predict(pixels))
     lines = [f"  fit on 20k pixels + classify one frame, c = {c}: KMeans {1e3 * t_km:.0f} ms, HOS "
-             f"{1e3 * t_hos:.0f} ms ({t_hos / t_km:.1f}x KMeans), HOS per-pixel eq. 2 without the "
-             f"polynomial form or tolerance {1e3 * t_ref:.0f} ms ({t_ref / t_km:.1f}x)"]
-    # The same segmentation: the marker colour model with either HOS evaluation, scored by F1.
+             f"{1e3 * t_hos:.0f} ms ({t_hos / t_km:.1f}x KMeans; target <= 3x: "
+             f"{_verdict(t_hos <= 3 * t_km)}); "
+             f"eq. 2 per pixel, exact fixed point, no colour bins {1e3 * t_ref:.0f} ms ({t_ref / t_km:.1f}x)"]
+    # The same segmentation: the marker colour model with either HOS, scored by F1.
     f1 = {}
-    for label, fast, tol in (("polynomial", True, None), ("per-pixel", False, 0.0)):
-        extra = {} if tol is None else {"tol": tol}
-        def factory(n, seed=0, fast=fast, extra=extra, **kw):
-            return HOSClustering(n, seed=seed, fast=fast, **extra, **kw)
+    for label, extra in (("HOS", {}), ("exact", exact)):
+        def factory(n, seed=0, extra=extra, **kw):
+            return HOSClustering(n, seed=seed, **extra, **kw)
 
         model = MarkerColourModel.fit(frames[0], demo.markers, clusterer_factory=factory)
         f1[label] = _f1(model, demo, frames)
-    gap = float(np.max(np.abs(f1["polynomial"] - f1["per-pixel"])))
-    lines.append(f"  marker F1 against the truth masks ({len(frames)} stereo frames): polynomial "
-                 f"{np.round(f1['polynomial'], 3).tolist()}, per-pixel "
-                 f"{np.round(f1['per-pixel'], 3).tolist()}; largest difference {gap:.4f} "
-                 f"(target <= 0.01: {_verdict(gap <= 0.01)})")
+    gap = float(np.max(np.abs(f1["HOS"] - f1["exact"])))
+    lines.append(f"  marker F1 against the truth masks ({len(frames)} stereo frames): HOS "
+                 f"{np.round(f1['HOS'], 3).tolist()}, exact {np.round(f1['exact'], 3).tolist()}; "
+                 f"largest difference {gap:.4f} (target <= 0.01: {_verdict(gap <= 0.01)})")
     return lines
 
 

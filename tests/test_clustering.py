@@ -309,6 +309,12 @@ def test_polynomial_form_equals_eq2_evaluated_per_pixel():
     assert np.array_equal(np.argmin(fast, axis=1), np.argmin(direct, axis=1))
     # And the whole fit: the same partition and moments with either evaluation.
     slow = HOSClustering(3, fast=False).fit(X, init_centers=init)
+    # Colours merged by 4-level bins move no centre by more than a fraction of a bin and leave
+    # the partition of these well-separated clusters as it is.
+    binned = HOSClustering(3, bin_levels=4).fit(X, init_centers=init)
+    exact = HOSClustering(3, bin_levels=1).fit(X, init_centers=init)
+    assert np.array_equal(binned.labels_, exact.labels_)
+    np.testing.assert_allclose(binned.centers_, exact.centers_, atol=0.5)
     assert np.array_equal(slow.labels_, hos.labels_)
     np.testing.assert_allclose(slow.hermite_coefficients_, hos.hermite_coefficients_, atol=1e-9)
 
@@ -318,8 +324,9 @@ def test_pixels_of_one_colour_weigh_as_many(method):
     # Integer colours are merged into distinct colours with counts; shifted by half a level
     # they are not (no colour is an integer), so both fits must agree up to the shift.
     X, init = _three_clusters(2)
-    merged = make_clusterer(method, 3).fit(X, init_centers=init)
-    listed = make_clusterer(method, 3).fit(X + 0.5, init_centers=init + 0.5)
+    exact = {"bin_levels": 1} if method == "hos" else {}  # equal colours only
+    merged = make_clusterer(method, 3, **exact).fit(X, init_centers=init)
+    listed = make_clusterer(method, 3, **exact).fit(X + 0.5, init_centers=init + 0.5)
     assert np.array_equal(merged.labels_, listed.labels_)
     np.testing.assert_allclose(merged.centers_ + 0.5, listed.centers_, atol=1e-9)
     if method != "euclidean":

@@ -56,8 +56,12 @@ _MIN_COV_SAMPLES = 4
 _MIN_HOS_SAMPLES = 50
 
 # The HOS loops stop once no centroid moves more than this [level] in a step (see
-# HOSClustering): a twentieth of a quantisation level changes no pixel's cluster that matters.
-DEFAULT_TOL = 0.05
+# HOSClustering): a quarter of a quantisation level, a sixteenth of a colour-table bin.
+DEFAULT_TOL = 0.25
+# HOS merges 8-bit colours in bins of 4 levels, the resolution of the tracker's colour table
+# (prvd.vision.colour_model): a noisy frame's 20 000 pixels are ~20 000 distinct colours but
+# a few thousand bins.
+HOS_BIN_LEVELS = 4
 
 # Pixels are classified in blocks of this many rows, so temporaries stay in cache.
 _CHUNK = 1 << 15
@@ -169,11 +173,13 @@ def _whiteners(covs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([W for W, _ in pairs]), np.array([ld for _, ld in pairs])
 
 
-def _distinct_colours(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _distinct_colours(X: np.ndarray, bin_levels: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The distinct colours of X, their pixel counts and each pixel's colour index.
 
-    Only integer colours in [0, 255] (8-bit images, as uint8 or float) are merged, by their
-    24-bit code; other data is returned as it is, every pixel its own point of weight 1.
+    Only integer colours in [0, 255] (8-bit images, as uint8 or float) are merged; other data
+    is returned as it is, every pixel its own point of weight 1. With ``bin_levels`` > 1
+    (a power of two) the colours are merged by bins of that many levels a channel, each bin
+    standing at the mean colour of its pixels.
 
     Returns:
         (U, 3) colours, (U,) counts (float) and (N,) index into the U colours.
@@ -181,15 +187,22 @@ def _distinct_colours(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     n = len(X)
     if n == 0 or X.min() < 0 or X.max() > 255 or not np.array_equal(X, np.floor(X)):
         return X, np.ones(n), np.arange(n)
-    q = X.astype(np.int32)
-    code = (q[:, 0] << 16) | (q[:, 1] << 8) | q[:, 2]
+    shift = int(bin_levels).bit_length() - 1
+    q = X.astype(np.int32) >> shift
+    bits = 8 - shift
+    code = (q[:, 0] << (2 * bits)) | (q[:, 1] << bits) | q[:, 2]
     # A plain sort and a binary search: several times faster than np.unique's stable argsort.
     ordered = np.sort(code)
     first = np.flatnonzero(np.concatenate([[True], ordered[1:] != ordered[:-1]]))
     codes = ordered[first]
     counts = np.diff(np.append(first, n)).astype(float)
-    colours = np.stack([codes >> 16, (codes >> 8) & 255, codes & 255], axis=1).astype(float)
-    return colours, counts, np.searchsorted(codes, code)
+    inverse = np.searchsorted(codes, code)
+    if shift == 0:
+        colours = np.stack([codes >> 16, (codes >> 8) & 255, codes & 255], axis=1).astype(float)
+    else:
+        colours = np.stack([np.bincount(inverse, weights=X[:, ch], minlength=len(codes)) for ch in range(3)],
+                           axis=1) / counts[:, None]
+    return colours, counts, inverse
 
 
 def _kmeans_pp(X: np.ndarray, w: np.ndarray, c: int, rng: np.random.Generator) -> np.ndarray:
@@ -285,6 +298,7 @@ class ColourClusterer:
     """
 
     name = "base"
+    bin_levels = 1  # colours merged in bins of this many levels (1: only equal colours)
 
     def __init__(self, n_clusters: int = 4, seed: int = 0, max_iter: int = 100):
         if isinstance(n_clusters, bool) or not isinstance(n_clusters, (int, np.integer)) or n_clusters < 1:
@@ -327,7 +341,7 @@ class ColourClusterer:
                 raise PrvdError(
                     f"init_centers must have shape ({self.n_clusters}, 3), got {init_centers.shape}"
                 )
-        colours, weights, inverse = _distinct_colours(X)
+        colours, weights, inverse = _distinct_colours(X, self.bin_levels)
         self.labels_ = self._fit(colours, weights, init_centers)[inverse]
         return self
 
@@ -349,7 +363,7 @@ class ColourClusterer:
     def predict(self, X: np.ndarray) -> np.ndarray:
         """(N,) int labels in [0, c): the cluster of least dissimilarity of each colour."""
         self._check_fitted()
-        colours, _, inverse = _distinct_colours(_as_colours(X))
+        colours, _, inverse = _distinct_colours(_as_colours(X), self.bin_levels)
         out = np.empty(len(colours), dtype=np.intp)
         for start in range(0, len(colours), _CHUNK):
             out[start : start + _CHUNK] = np.argmin(self._dissimilarity(colours[start : start + _CHUNK]),
@@ -576,6 +590,9 @@ class HOSClustering(ColourClusterer):
         max_outer: Maximum outer iterations (Steps III-VI).
         fast: Evaluate d_k as one polynomial per cluster (see Evaluation).
         tol: Largest centroid move in [level] for a partition to count as unchanged, >= 0.
+        bin_levels: 8-bit colours are merged in bins of this many levels a channel (1, 2, 4
+            or 8) before fitting and classifying, each bin at its pixels' mean colour: 1 merges
+            equal colours only (exact); 4 is the resolution of the tracker's colour table.
 
     Attributes:
         centers_: (c, 3) means μ_k in [level].
@@ -590,7 +607,7 @@ class HOSClustering(ColourClusterer):
 
     def __init__(
         self, n_clusters: int = 4, seed: int = 0, max_iter: int = 20, order: int = 4, max_outer: int = 10,
-        fast: bool = True, tol: float = DEFAULT_TOL,
+        fast: bool = True, tol: float = DEFAULT_TOL, bin_levels: int = HOS_BIN_LEVELS,
     ):
         super().__init__(n_clusters, seed, max_iter)
         if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 3:
@@ -599,6 +616,9 @@ class HOSClustering(ColourClusterer):
             raise PrvdError(f"max_outer must be a positive integer, got {max_outer!r}")
         if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not 0.0 <= tol < math.inf:
             raise PrvdError(f"tol must be a centroid move >= 0 in [level], got {tol!r}")
+        if bin_levels not in (1, 2, 4, 8):
+            raise PrvdError(f"bin_levels must be 1, 2, 4 or 8 levels a bin, got {bin_levels!r}")
+        self.bin_levels = int(bin_levels)
         self.order = int(order)
         self.max_outer = int(max_outer)
         self.fast = bool(fast)

@@ -14,9 +14,13 @@ of view, or markers.json gives a colour that no marker on the glove has). Its cl
 settles on whatever colour lies nearest, a block or the shade of another marker. So each
 cluster seeded at a marker colour belongs to the marker whose nominal colour is nearest its
 fitted centre, if within ``NEAR_NOMINAL`` (a marker may own several: its own, and the seed
-of an absent marker that settled on its brighter side); a background cluster belongs to no
-marker. A marker is *present* if it owns a cluster and at least ``MIN_PRESENT_PIXELS``
-pixels fall in its clusters; an absent marker gets no pixels at all.
+of an absent marker that settled on its brighter side), or to the marker whose candidate
+pixels (within ``NEAR_NOMINAL`` of its colour) it holds for the most part (a marker shaded
+deep on one side pulls its cluster's centre towards dark); a background cluster belongs to
+no marker. Whatever the clusters, a pixel within ``CORE_RADIUS`` of a marker's nominal colour
+(and nearer it than any other marker's) is that marker's. A marker is *present* if it owns a
+cluster or its colour core holds pixels, and at least ``MIN_PRESENT_PIXELS`` pixels are
+taken as it; an absent marker gets no pixels at all.
 :meth:`MarkerColourModel.candidates` counts the pixels of a later frame near an absent
 marker's colour, so that a tracker can fit again once the marker shows up.
 """
@@ -40,6 +44,12 @@ MAX_BACKGROUND = 12000
 # taken as that marker: it keeps a broad cluster (shaded sides of a marker pull its covariance
 # towards dark) from claiming dark, dull surfaces.
 PIXEL_GATE = 100.0
+# A pixel this close [RGB units] to a marker's nominal colour (and nearer it than to any other
+# marker's) is that marker's whatever cluster it falls in: a background cluster can straddle a
+# marker and an object of a near colour (the lit wrist marker and the tan block under the lab
+# lights). Lit markers render within ~25 of their nominal colour (medians measured on the
+# clean and lab presets); the objects of the scenes keep 90 and more away.
+CORE_RADIUS = 45.0
 # Fewest pixels (both fitted views together) that make a marker's cluster a marker: the image
 # of a 10 mm marker 2 m from a 640x480 camera with a 48 deg field of view is ~16 px.
 MIN_PRESENT_PIXELS = 12
@@ -128,6 +138,20 @@ class MarkerColourModel:
             gaps = np.linalg.norm(nominal - centres[j], axis=1)
             if gaps.min() <= NEAR_NOMINAL:
                 owner[j] = int(np.argmin(gaps))
+        # ... or the marker whose candidate pixels (nearest its nominal colour, within
+        # NEAR_NOMINAL) mostly fall in it: a marker shaded deep on one side pulls its cluster's
+        # centre far towards dark while its lit pixels still sit in it.
+        candidates = sample[: len(near)]
+        if len(candidates) and hasattr(clusterer, "predict"):
+            nearest = np.argmin(((candidates[:, None, :] - nominal[None]) ** 2).sum(axis=2), axis=1)
+            assigned = np.asarray(clusterer.predict(candidates))
+            for k in range(M):
+                mine = assigned[nearest == k]
+                if len(mine) < MIN_PRESENT_PIXELS:
+                    continue
+                j = int(np.bincount(mine, minlength=c).argmax())
+                if j < M and owner[j] < 0 and np.mean(mine == j) >= 0.5:
+                    owner[j] = k
         # Each marker's main cluster: its own seed if it kept it, else its owned cluster
         # nearest its colour, else (absent) the free cluster nearest its colour.
         marker_clusters: list[int] = []
@@ -142,8 +166,13 @@ class MarkerColourModel:
                 marker_clusters.append(next(j for j in order if j not in marker_clusters))
         table = np.full(64**3, UNKNOWN, dtype=np.int16)
         marker_table = np.zeros(64**3, dtype=np.uint8)
+        core = np.zeros(M, int)  # candidate pixels in each marker's colour core
+        if len(candidates):
+            d2 = ((candidates[:, None, :] - nominal[None]) ** 2).sum(axis=2)
+            core = np.bincount(np.argmin(d2, axis=1)[d2.min(axis=1) <= CORE_RADIUS**2], minlength=M)
         model = cls(method, clusterer, marker_clusters, table, marker_table,
-                    np.array([(owner == k).any() for k in range(M)]), nominal.astype(float), owner)
+                    np.array([(owner == k).any() or core[k] >= MIN_PRESENT_PIXELS for k in range(M)]),
+                    nominal.astype(float), owner)
         counts = np.bincount(np.concatenate([model.marker_labels(np.asarray(im)).ravel() for im in images]),
                              minlength=M + 1)
         model.present &= counts[1:] >= MIN_PRESENT_PIXELS
@@ -173,7 +202,12 @@ class MarkerColourModel:
             self.table[unknown] = labels
             owner = self.cluster_owner[labels]
             near = np.linalg.norm(rgb - centres[labels], axis=1) <= PIXEL_GATE
-            mine = (owner >= 0) & near
+            # The core of each marker's colour is the marker's whatever the cluster.
+            gaps = np.linalg.norm(rgb[:, None, :] - self.nominal[None], axis=2)
+            nearest = np.argmin(gaps, axis=1)
+            core = gaps[np.arange(len(rgb)), nearest] <= CORE_RADIUS
+            owner = np.where(core, nearest, np.where(near, owner, -1))
+            mine = owner >= 0
             mine[mine] = self.present[owner[mine]]
             self.marker_table[unknown[mine]] = owner[mine] + 1
         return idx
