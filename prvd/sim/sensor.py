@@ -86,10 +86,14 @@ def to_linear(rgb: np.ndarray) -> np.ndarray:
     return cv2.LUT(rgb, SRGB_TO_LINEAR)
 
 
-def to_srgb8(linear: np.ndarray) -> np.ndarray:
-    """Linear light (clipped to [0, 1]) to a rounded 8-bit sRGB image; ``linear`` is overwritten."""
-    np.clip(linear, 0.0, 1.0, out=linear)
-    np.multiply(linear, np.float32(_LINEAR_LEVELS), out=linear)
+def to_srgb8(linear: np.ndarray, gains: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> np.ndarray:
+    """Linear light (H, W, 3), times per-channel ``gains`` and clipped to [0, 1], to a rounded
+    8-bit sRGB image; ``linear`` is overwritten."""
+    if gains == (1.0, 1.0, 1.0):
+        np.multiply(linear, np.float32(_LINEAR_LEVELS), out=linear)
+    else:  # OpenCV scales channels by a scalar five times faster than numpy broadcasts
+        cv2.multiply(linear, tuple(_LINEAR_LEVELS * g for g in gains) + (0.0,), dst=linear)
+    np.clip(linear, 0.0, np.float32(_LINEAR_LEVELS), out=linear)
     np.add(linear, np.float32(0.5), out=linear)
     return np.take(_LINEAR_TO_SRGB8, linear.astype(np.uint16))
 
@@ -145,9 +149,12 @@ class Sensor:
         self.camera = camera
         self.seed, self.index = int(seed), int(index)
         self.exposure = 2.0 ** camera.exposure_ev
-        self.light = (vignetting_map(width, height, principal_point, camera.vignetting) * self.exposure
+        # Vignetting and exposure, per channel (a full array multiplies three times faster than
+        # a broadcast one).
+        self.light = (np.repeat(vignetting_map(width, height, principal_point, camera.vignetting)[..., None]
+                                * np.float32(self.exposure), 3, axis=2)
                       if camera.vignetting > 0 else None)
-        self.wb = np.array([camera.wb_red, 1.0, camera.wb_blue], np.float32)
+        self.wb = (float(camera.wb_red), 1.0, float(camera.wb_blue))
         self._read_variance: np.ndarray | None = None
         # Whether the camera changes the light it is given (lens and blur act before it).
         self.changes_light = any(getattr(camera, n) != d for n, (_, d) in camera.knobs().items()
@@ -167,7 +174,7 @@ class Sensor:
         """
         cam = self.camera
         if self.light is not None:
-            np.multiply(linear, self.light[..., None], out=linear)
+            np.multiply(linear, self.light, out=linear)
         elif self.exposure != 1.0:
             np.multiply(linear, np.float32(self.exposure), out=linear)
         if cam.full_well_e > 0:
@@ -179,10 +186,9 @@ class Sensor:
             z = np.take(_NORMAL, rng.integers(0, 65536, linear.shape, dtype=np.uint16))
             np.multiply(sigma, z, out=sigma)
             np.add(linear, sigma, out=linear)
-        if cam.wb_red != 1.0 or cam.wb_blue != 1.0:
+        if self.wb != (1.0, 1.0, 1.0):
             np.minimum(linear, 1.0, out=linear)  # the raw signal clips before white balance
-            np.multiply(linear, self.wb, out=linear)
-        rgb = to_srgb8(linear)
+        rgb = to_srgb8(linear, self.wb)
         if cam.jpeg_quality > 0:
             ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
                                    [cv2.IMWRITE_JPEG_QUALITY, int(cam.jpeg_quality)])
