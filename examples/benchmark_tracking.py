@@ -104,22 +104,31 @@ def _accuracy(condition: str, dirs: list[Path]) -> list[str]:
 
 def _speed(path: Path, method: str) -> list[str]:
     demo = DemoReader(path)
+
+    def decode_all():
+        for _ in zip(*(demo.frames(c) for c in demo.cameras[:2])):
+            pass
+
+    decode_all()  # files in the page cache for every run alike
+    start = time.perf_counter()
+    decode_all()
+    decode = demo.n_frames / (time.perf_counter() - start)
     rates = {}
     for label, cfg in (("windowed", TrackerConfig(method=method)),
                        ("full frame", TrackerConfig(method=method, full_frame=True))):
         start = time.perf_counter()
         track_demo(demo, cfg)
         rates[label] = demo.n_frames / (time.perf_counter() - start)
-    start = time.perf_counter()
-    for _ in zip(*(demo.frames(c) for c in demo.cameras[:2])):
-        pass
-    decode = demo.n_frames / (time.perf_counter() - start)
+    windowed = 1 / rates["windowed"] - 1 / decode
+    full = 1 / rates["full frame"] - 1 / decode
     return [
         f"  tracking ({method}), decoding included: windowed {rates['windowed']:.1f} stereo frames/s, "
         f"full frame {rates['full frame']:.1f}; windowed / full-frame = "
-        f"{rates['windowed'] / rates['full frame']:.1f}x",
-        f"  PNG decoding alone: {decode:.1f} stereo frames/s (tracking proper takes "
-        f"{1e3 * (1 / rates['windowed'] - 1 / decode):.1f} ms a stereo frame)",
+        f"{rates['windowed'] / rates['full frame']:.1f}x (target >= 100 frames/s: "
+        f"{_verdict(rates['windowed'] >= 100)})",
+        f"  PNG decoding alone: {decode:.1f} stereo frames/s; tracking proper, decoding taken out: "
+        f"windowed {1e3 * windowed:.1f} ms, full frame {1e3 * full:.1f} ms a stereo frame, "
+        f"{full / windowed:.1f}x (target >= 10x: {_verdict(full >= 10 * windowed)})",
     ]
 
 
@@ -151,15 +160,18 @@ def _clustering(path: Path) -> list[str]:
     sample = pixels[np.random.default_rng(0).choice(len(pixels), 20000, replace=False)]
     c = len(demo.markers) + 6
 
-    def timed(fit_predict):
-        start = time.perf_counter()
-        fit_predict()
-        return time.perf_counter() - start
+    def timed(fit_predict, repeats=3):  # the best of a few runs: the machine is shared
+        best = np.inf
+        for _ in range(repeats):
+            start = time.perf_counter()
+            fit_predict()
+            best = min(best, time.perf_counter() - start)
+        return best
 
     t_km = timed(lambda: KMeans(n_clusters=c, n_init=1, random_state=0).fit(sample).predict(pixels))
     t_hos = timed(lambda: HOSClustering(n_clusters=c).fit(sample).predict(pixels))
     exact = {"fast": False, "tol": 0.0, "bin_levels": 1}
-    t_ref = timed(lambda: HOSClustering(n_clusters=c, **exact).fit(sample).predict(pixels))
+    t_ref = timed(lambda: HOSClustering(n_clusters=c, **exact).fit(sample).predict(pixels), repeats=1)
     lines = [f"  fit on 20k pixels + classify one frame, c = {c}: KMeans {1e3 * t_km:.0f} ms, HOS "
              f"{1e3 * t_hos:.0f} ms ({t_hos / t_km:.1f}x KMeans; target <= 3x: "
              f"{_verdict(t_hos <= 3 * t_km)}); "

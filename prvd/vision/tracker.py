@@ -26,7 +26,8 @@ Colours: a marker whose colour the first frames do not show (the marker is out o
 markers.json names a colour no marker on the glove has) is *absent* from the colour model
 (:mod:`prvd.vision.colour_model`) and is not searched for; every ``probe_interval`` frames
 the tracker looks for pixels of its colour and fits the colour model again once they
-appear. A marker whose colour no frame of the demo showed is refused at the end
+appear (at most ``MAX_REFITS`` times a demo). A marker whose colour no fit of the demo found
+is refused at the end
 (:class:`UnknownMarkerColour`): tracks of a marker that was never there would be silence
 dressed as data.
 
@@ -63,6 +64,9 @@ GATE_PAIR = 10.8
 # Unmodelled error of a stereo pair's consistency check [px]: calibration, motion blur and
 # the views' different rasterisation; added to each view's measurement covariance there.
 PAIR_SIGMA = 1.0
+# Predicted position std [m] under which the joint 4-dof gate alone checks a pair: it holds
+# both pixels to one 3-D point within a few millimetres, a pixel or so at the rig's depth.
+PAIR_CHECK_SIGMA = 0.005
 # A marker's fill ratio κ (segmented over predicted area of a whole marker) stays in this
 # range; shading can darken a sphere's rim out of its cluster (κ ≈ 0.87 in the lab
 # conditions, measured), but no marker loses half.
@@ -73,6 +77,13 @@ WHOLE_ARC_DEG = 330.0  # a blob showing this much of its outline [deg] shows the
 # tracker fit its colour model again: ~64 pixels, well under a marker's image.
 PROBE_PIXELS = 4
 MAX_PROBE_BACKOFF = 16  # a refit that finds nothing doubles the probe interval, up to this
+# Most refits of the colour model a demo gets for absent markers: in noise or among objects
+# of a marker's colour the look finds pixels of it every time, and a fit costs 0.1-1 s.
+MAX_REFITS = 3
+# Smallest blob [px] a full-frame search considers: a marker 1.5 m from the default rig is a
+# ~30 px disc; noise and texture leave blobs of a few pixels by the thousand.
+SEARCH_MIN_AREA = 12
+SEARCH_BLOBS = 4  # largest blobs a view offers a full-frame search
 # A track starts (or restarts) only from blobs showing at least a third of their outline [deg].
 START_ARC_DEG = 120.0
 
@@ -204,6 +215,7 @@ class StereoTracker:
         self._frame_labels: list[np.ndarray] | None = None
         self._next_probe = 0
         self._probe_backoff = 1
+        self._refits = 0
         self._views: list[list[MarkerView]] = []
 
     # Helpers.
@@ -223,18 +235,19 @@ class StereoTracker:
 
     def _probe(self, k: int, frames: list[np.ndarray]) -> None:
         """Fits the colour model again once an absent marker's colour shows up."""
-        if self.model.present.all() or k < self._next_probe:
+        if self.model.present.all() or k < self._next_probe or self._refits >= MAX_REFITS:
             return
         absent = ~self.model.present
         seen = any((self.model.candidates(f)[absent] >= PROBE_PIXELS).any() for f in frames)
         if seen:
             before = self.model.present.copy()
             self._fit_colours(frames)
+            self._refits += 1
             gained = (self.model.present & ~before).any()
             self._probe_backoff = 1 if gained else min(2 * self._probe_backoff, MAX_PROBE_BACKOFF)
         self._next_probe = k + self.config.probe_interval * self._probe_backoff
 
-    def _blobs(self, frames, m: int, windows: list[Window]) -> list[list[Blob]]:
+    def _blobs(self, frames, m: int, windows: list[Window], min_area: int | None = None) -> list[list[Blob]]:
         out = []
         for v, (frame, window) in enumerate(zip(frames, windows)):
             if window is None or window.empty:
@@ -247,7 +260,7 @@ class StereoTracker:
                 labels = self.model.marker_labels(crop)
             # Scattered neighbours of a broad cluster (shaded objects, compression bleed) are
             # no round blob of the marker's size: the measurement rejects them.
-            out.append(find_blobs(labels == m + 1, window, self.config.min_area))
+            out.append(find_blobs(labels == m + 1, window, min_area or self.config.min_area))
         return out
 
     def _pair_consistent(self, pixels: np.ndarray, covariances: np.ndarray,
@@ -296,14 +309,24 @@ class StereoTracker:
         marker ``m``'s blobs that are whole images of the marker at the depth they
         triangulate to, placed on the hand; best first (largest, then best reprojection)."""
         h, w = frames[0].shape[:2]
-        blobs = self._blobs(frames, m, [Window.full(w, h) for _ in frames])
+        blobs = self._blobs(frames, m, [Window.full(w, h) for _ in frames], SEARCH_MIN_AREA)
+        blobs = [view[:SEARCH_BLOBS] for view in blobs]
+        # Each blob's viewing ray, once: (optical centre, direction) in the world.
+        rays = []
+        for cam, view in zip(self.cameras, blobs):
+            xy = cam.undistort_pixels(np.array([b.centroid for b in view]).reshape(-1, 2))
+            dirs = np.concatenate([xy, np.ones((len(view), 1))], axis=1) @ cam.R
+            rays.append((cam.position, dirs / np.linalg.norm(dirs, axis=1, keepdims=True)))
         found = []
-        for a, b in itertools.product(blobs[0][:6], blobs[1][:6]):
+        for (i, a), (j, b) in itertools.product(enumerate(blobs[0]), enumerate(blobs[1])):
             pix = np.stack([a.centroid, b.centroid])
-            p = triangulate(self.cameras, pix)
-            if not np.all(np.isfinite(p)) or any(cam.to_camera(p)[2] <= 0.05 for cam in self.cameras):
+            p = _closest_point(rays[0][0], rays[0][1][i], rays[1][0], rays[1][1][j])
+            if p is None or any(cam.to_camera(p)[2] <= 0.05 for cam in self.cameras):
                 continue
-            reproj = max(float(np.linalg.norm(cam.project(p) - px)) for cam, px in zip(self.cameras, pix))
+            hits = [cam.project_point(p) for cam in self.cameras]
+            if any(hit is None for hit in hits):
+                continue
+            reproj = max(float(np.linalg.norm(hit[0] - px)) for hit, px in zip(hits, pix))
             if reproj > self.config.max_reprojection:
                 continue
             if hand is not None and len(hand):
@@ -401,6 +424,7 @@ class StereoTracker:
         f = track.filter
         pred_px, pred_cov = f.predicted_pixels()
         C = len(self.cameras)
+        sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(f.position_covariance))))
         gated: list[list[_Candidate | None]] = []
         for cands, px, cov in zip(candidates, pred_px, pred_cov):
             ok = []
@@ -419,6 +443,7 @@ class StereoTracker:
                     pix[v], cov[v] = cand.pixel, cand.covariance
             return pix, cov
 
+        single = all(len(g) == 1 for g in gated)
         options = []
         for choice in itertools.product(*gated):
             n = sum(c is not None for c in choice)
@@ -427,9 +452,15 @@ class StereoTracker:
             pix, cov = stack(choice)
             if f.innovation_distance(pix, cov) ** 2 > (GATE_4DOF if n >= 2 else GATE_2DOF):
                 continue
-            p = self._pair_consistent(pix, cov, f.position) if n >= 2 else None
-            if n >= 2 and p is None:
-                continue
+            p = None
+            if n >= 2:
+                # With one candidate a view and a prediction known to within PAIR_CHECK_SIGMA,
+                # the joint gate pins the pair to one point already; otherwise the pair's own
+                # consistency decides (and gives the point for the path coherence).
+                p = (f.position if single and sigma < PAIR_CHECK_SIGMA
+                     else self._pair_consistent(pix, cov, f.position))
+                if p is None:
+                    continue
             options.append((choice, p))
         if not options:
             return [None] * C
@@ -602,6 +633,23 @@ class StereoTracker:
         raise UnknownMarkerColour(
             f"{where}: " + "; ".join(parts) + ". Give each marker the colour the glove's marker has "
             "(a marker the footage never shows cannot be tracked either)")
+
+
+def _closest_point(c0: np.ndarray, d0: np.ndarray, c1: np.ndarray, d1: np.ndarray) -> np.ndarray | None:
+    """Midpoint [m] of the closest approach of two rays c + s d (unit d), s > 0; None if the
+    rays are parallel or meet behind a camera. A quick stand-in for triangulation while
+    pairing blobs; the pairs kept are triangulated properly."""
+    w = c0 - c1
+    b = float(d0 @ d1)
+    denom = 1.0 - b * b
+    if denom < 1e-12:
+        return None
+    d, e = float(d0 @ w), float(d1 @ w)
+    s0 = (b * e - d) / denom
+    s1 = (e - b * d) / denom
+    if s0 <= 0 or s1 <= 0:
+        return None
+    return 0.5 * ((c0 + s0 * d0) + (c1 + s1 * d1))
 
 
 def track_demo(
