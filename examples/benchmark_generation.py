@@ -3,12 +3,12 @@ render rate of the same scene, measured in one run.
 
 For each preset (clean, lab, hard) it generates the same pick_place demonstration at 640x480
 and 30 fps with PNG views, and times it (simulation, rendering, masks, truth, sensor model,
-encoding and writing included). In the same run it measures the raw render rate of each
+encoding and writing included). Just before and after, it measures the raw render rate of the
 preset's scene: both views drawn and read back, no masks, no encoding, no writing, with the
-hand posed where the demo's truth puts it (fingers at rest). It prints both, their ratio and the
-CPU time per frame (all threads). Unless --quick, it also times 320x240 views, mp4 views and
-the default 5-demo set, and reports the peak resident memory, which stays flat however long
-the demos.
+hand posed where the demo's truth puts it (fingers at rest); the two are averaged per frame.
+It prints the rates, their ratio and the CPU time per frame (all threads). Unless --quick, it
+also times 320x240 views, mp4 views and the default 5-demo set, and reports the peak resident
+memory, which stays flat however long the demos.
 """
 
 import argparse
@@ -69,13 +69,19 @@ def main() -> None:
 
     rows, extra = [], []
     with tempfile.TemporaryDirectory() as tmp:
+        # The demo's poses, from a tiny clean run (the physics does not depend on the images).
+        truth = DemoReader(generate_demo("pick_place", 0, Path(tmp) / "poses", fps=args.fps,
+                                         rig=StereoRigSpec(width=64, height=48))).truth()
         for preset in args.presets.split(","):
+            # The raw rate is taken just before and just after the demo, so a change in the
+            # machine's load during the run weighs on both sides of the ratio alike.
+            before = raw_render_fps(preset, rig, truth, args.raw_frames)
             start, cpu = time.perf_counter(), time.process_time()
             path = generate_demo("pick_place", 0, Path(tmp) / preset, rig=rig, fps=args.fps,
                                  conditions=preset)
             wall, cpu = time.perf_counter() - start, time.process_time() - cpu
             demo = DemoReader(path)
-            raw = raw_render_fps(preset, rig, demo.truth(), args.raw_frames)
+            raw = 2.0 / (1.0 / before + 1.0 / raw_render_fps(preset, rig, truth, args.raw_frames))
             px = demo.meta["conditions"]["derived"]["camera"]["render_px"]
             rows.append((preset, demo.n_frames, wall, cpu, raw, f"{px[0]}x{px[1]}"))
         if not args.quick:
