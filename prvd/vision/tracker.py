@@ -83,7 +83,7 @@ MAX_REFITS = 3
 # Smallest blob [px] a full-frame search considers: a marker 1.5 m from the default rig is a
 # ~30 px disc; noise and texture leave blobs of a few pixels by the thousand.
 SEARCH_MIN_AREA = 12
-SEARCH_BLOBS = 4  # largest blobs a view offers a full-frame search
+SEARCH_BLOBS = 6  # largest blobs a view offers a full-frame search
 # A track starts (or restarts) only from blobs showing at least a third of their outline [deg].
 START_ARC_DEG = 120.0
 
