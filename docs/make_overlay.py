@@ -63,7 +63,7 @@ def main() -> None:
             y0 = int(np.clip(centre[1] - CROP[1] / 2, 0, h - CROP[1]))
             crops.append((x0, y0, x0 + CROP[0], y0 + CROP[1]))
         image = compose(report, frames, demo.markers, crops=crops)
-    Image.fromarray(image).quantize(256).save(args.out, optimize=True)
+    Image.fromarray(image).quantize(256, method=Image.Quantize.FASTOCTREE).save(args.out, optimize=True)
     print(f"{args.out}: frame {best}, {Path(args.out).stat().st_size / 1024:.0f} kB")
 
 

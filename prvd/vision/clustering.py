@@ -22,11 +22,11 @@ Colours are RGB in [0, 255] (uint8 or float). Every method is deterministic for 
   coefficient matrix, instead of whitening and building Hermite tables per cluster.
 
 Measured on one core (``examples/benchmark_tracking.py``, fit on 20 000 pixels of a 640x480
-frame, c = 11, then classify the frame): on a clean render HOS takes about as long as
-scikit-learn's KMeans on the same pixels (1.1-1.3x), against 20-30x for the per-pixel
-evaluation without merged colours. With sensor noise (σ = 3 levels) every pixel has its own
-colour and HOS needs 5-20x KMeans's time: its alternation of moments and partitions
-converges slowly there (100-200 iterations against KMeans's few), see :class:`HOSClustering`.
+frame, c = 11, then classify the frame; a shared machine, so a spread): on a clean render
+HOS takes 1.6-2.6x the time of scikit-learn's KMeans on the same pixels; on a ``lab`` frame
+(sensor noise, so few equal colours) 3-5x, where the per-pixel evaluation without colour bins
+took 50x. HOS's alternation of moments and partitions needs 40-80 iterations on noisy
+pixels against KMeans's few (see :class:`HOSClustering`).
 """
 
 from __future__ import annotations
