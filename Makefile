@@ -1,4 +1,5 @@
-PYTHON ?= python3.11
+# Python 3.11 where the machine has it, else whatever python3 is (the package needs >= 3.10).
+PYTHON ?= $(shell command -v python3.11 2>/dev/null || command -v python3)
 VENV := .venv
 BIN := $(VENV)/bin
 export MUJOCO_GL ?= egl
