@@ -43,3 +43,8 @@ class SceneError(PrvdError):
 
 class GeometryError(PrvdError, ValueError):
     """A rotation, quaternion or curve that is not one (a non-orthonormal matrix, say)."""
+
+
+class ContractError(PrvdError, ValueError):
+    """A document that breaks its file's contract (``prvd/schemas/``): a field outside its
+    schema, or NaN or Infinity, which JSON cannot hold."""
