@@ -4,11 +4,16 @@ A demo dir holds ``meta.json``, ``rig.json``, ``markers.json`` and one view per 
 either a folder of PNG frames (``left/000000.png``, ...) or a video (``left.mp4``).
 Synthetic demos add ``truth.npz`` and label masks (``masks/left/000000.png``). Readers
 stream frames one at a time, so a demo of any length fits in memory.
+
+``meta.json`` follows the published schema ``prvd/schemas/meta.schema.json``, checked with
+:mod:`prvd.schema` when a demo dir is opened. Opening also checks that the cameras it names are
+the rig's. A view must hold ``frames`` frames: a PNG folder's are counted before its first frame
+streams, a video's as they stream (a count other than ``frames`` is an error where it shows).
+``truth.npz`` is checked against :data:`TRUTH_ARRAYS` when it is read.
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -18,9 +23,26 @@ import numpy as np
 from .errors import DatasetError, UnknownNameError
 from .markers import MarkerSet, load_markers
 from .rig import StereoRig, load_rig
+from .schema import check_arrays, load_json, read_npz
+from .schema import write_json as _write_json
 
 DEMO_FORMAT = "prvd-demo/1"
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
+# The arrays of truth.npz (DESIGN.md): shape with F frames, C cameras, M markers, K objects,
+# P phases; and kind.
+TRUTH_ARRAYS = {
+    "time": (("F",), "number"),
+    "marker_names": (("M",), "string"),
+    "markers": (("F", "M", 3), "number"),
+    "pixels": (("F", "C", "M", 2), "number"),
+    "visible": (("F", "C", "M"), "bool"),
+    "phase": (("F",), "integer"),
+    "phase_names": (("P",), "string"),
+    "aperture": (("F",), "number"),
+    "wrist": (("F", 7), "number"),
+    "objects": (("F", "K", 7), "number"),
+    "object_names": (("K",), "string"),
+}
 
 
 def frame_name(index: int) -> str:
@@ -28,7 +50,12 @@ def frame_name(index: int) -> str:
 
 
 def write_json(path: Path, doc: dict) -> None:
-    path.write_text(json.dumps(doc, indent=2) + "\n")
+    """Writes a JSON file of a demo dir; a ``meta.json`` is checked against its schema first.
+
+    Raises:
+        ContractError: ``doc`` holds NaN or Infinity, or a ``meta.json`` breaks its schema.
+    """
+    _write_json(path, doc, "meta" if Path(path).name == "meta.json" else None)
 
 
 class DemoReader:
@@ -49,19 +76,14 @@ class DemoReader:
         meta_path = self.path / "meta.json"
         if not meta_path.is_file():
             raise DatasetError(f"{self.path}: not a demo dir (no meta.json)")
-        try:
-            self.meta = json.loads(meta_path.read_text())
-        except json.JSONDecodeError as exc:
-            raise DatasetError(f"{meta_path}: not valid JSON ({exc})") from exc
-        if self.meta.get("format") != DEMO_FORMAT:
-            raise DatasetError(
-                f"{meta_path}: format must be {DEMO_FORMAT!r}, got {self.meta.get('format')!r}"
-            )
+        self.meta = load_json(meta_path, "meta", DatasetError)
         self.rig: StereoRig = load_rig(self.path / "rig.json")
         self.markers: MarkerSet = load_markers(self.path / "markers.json")
         self.cameras: list[str] = list(self.meta.get("cameras", self.rig.names))
-        for name in self.cameras:
-            self.rig.camera(name)  # raises, listing the rig's cameras, if one is unknown
+        for i, name in enumerate(self.cameras):
+            if name not in self.rig.names:
+                raise DatasetError(f"{meta_path}: cameras[{i}]: {name!r} is not a camera of rig.json; "
+                                   f"expected one of {', '.join(self.rig.names)}")
 
     @property
     def fps(self) -> float:
@@ -89,6 +111,8 @@ class DemoReader:
         source = self.view_source(camera)
         if source.is_dir():
             files = sorted(source.glob("*.png"))
+            if len(files) != self.n_frames:
+                self._frame_count_error(camera, len(files))
             for f in files:
                 bgr = cv2.imread(str(f), cv2.IMREAD_COLOR)
                 if bgr is None:
@@ -98,14 +122,33 @@ class DemoReader:
         cap = cv2.VideoCapture(str(source))
         if not cap.isOpened():
             raise DatasetError(f"{source}: unreadable video")
+        count = 0
         try:
             while True:
                 ok, bgr = cap.read()
                 if not ok:
                     break
+                count += 1
+                if count > self.n_frames:
+                    break
                 yield bgr[:, :, ::-1]
         finally:
             cap.release()
+        if count != self.n_frames:
+            held = f"more than {self.n_frames}" if count > self.n_frames else str(count)
+            raise DatasetError(f"{self.path / 'meta.json'}: frames: {self.n_frames}, but the video "
+                               f"{source} holds {held} frames; expected the frame count of the views")
+
+    def _frame_count_error(self, camera: str, count: int) -> None:
+        """Raises the error of a PNG view of ``count`` frames where meta.json says otherwise."""
+        counts = {c: sum(1 for _ in (self.path / c).glob("*.png")) for c in self.cameras
+                  if (self.path / c).is_dir()}
+        if len(set(counts.values())) > 1:
+            listed = ", ".join(f"{c} {n}" for c, n in counts.items())
+            raise DatasetError(f"{self.path}: views have different frame counts ({listed} PNG frames); "
+                               f"expected {self.n_frames} each, as meta.json's frames says")
+        raise DatasetError(f"{self.path / 'meta.json'}: frames: {self.n_frames}, but the view {camera}/ "
+                           f"holds {count} PNG frames; expected the views' frame count")
 
     def mask(self, camera: str, index: int) -> np.ndarray:
         """Label mask (H, W) uint8 of frame ``index``: 0 background, i the i-th marker."""
@@ -120,12 +163,23 @@ class DemoReader:
         return (self.path / "truth.npz").is_file()
 
     def truth(self) -> dict[str, np.ndarray]:
-        """The arrays of ``truth.npz``."""
+        """The arrays of ``truth.npz``, checked against :data:`TRUTH_ARRAYS`, ``meta.json``'s
+        frame count and cameras, and ``markers.json``'s markers.
+
+        Raises:
+            DatasetError: There is no truth.npz, or it is corrupt, truncated, lacks an array,
+                or has an array of the wrong shape or kind, or non-finite times or positions.
+        """
         f = self.path / "truth.npz"
         if not f.is_file():
             raise DatasetError(f"{self.path}: no truth.npz (only synthetic demos have one)")
-        with np.load(f, allow_pickle=False) as npz:
-            return {k: npz[k] for k in npz.files}
+        arrays = read_npz(f, DatasetError)
+        check_arrays(arrays, TRUTH_ARRAYS, str(f), DatasetError,
+                     sizes={"F": self.n_frames, "M": len(self.markers), "C": len(self.cameras)})
+        for key in ("time", "markers", "wrist"):
+            if not np.all(np.isfinite(arrays[key])):
+                raise DatasetError(f"{f}: {key}: holds NaN or Infinity; expected finite values")
+        return arrays
 
 
 def demo_dirs(set_dir: str | Path) -> list[Path]:

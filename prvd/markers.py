@@ -13,12 +13,13 @@ the glove:
  "grip": {"markers": ["thumb", "index"], "standoff": 0.0402}}
 ```
 
-Without ``grip`` the markers are taken to sit on the pads (standoff 0).
+Without ``grip`` the markers are taken to sit on the pads (standoff 0). The file follows the
+published schema ``prvd/schemas/markers.schema.json``, checked with :mod:`prvd.schema` on every
+load; unique names and a grip of two of the file's markers are checked here.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DatasetError, UnknownNameError
+from .schema import load_json, validate, write_json
 
 MARKERS_FORMAT = "prvd-markers/1"
 
@@ -87,14 +89,14 @@ class MarkerSet:
         if not names:
             raise DatasetError("a marker set needs at least one marker")
         if len(set(names)) != len(names):
-            raise DatasetError(f"marker names must be unique, got {names}")
+            raise DatasetError(f"markers: names must be unique, got {names}")
         if self.grip is not None:
             unknown = [m for m in self.grip.markers if m not in names]
             if len(self.grip.markers) != 2 or len(set(self.grip.markers)) != 2 or unknown:
-                raise DatasetError(f"grip markers must be two distinct markers of {names}, "
+                raise DatasetError(f"grip.markers: must be two distinct markers of {names}, "
                                    f"got {list(self.grip.markers)}")
             if not (math.isfinite(self.grip.standoff) and self.grip.standoff >= 0):
-                raise DatasetError(f"grip standoff must be a finite distance >= 0 in [m], "
+                raise DatasetError(f"grip.standoff: must be a finite distance >= 0 in [m], "
                                    f"got {self.grip.standoff}")
 
     @property
@@ -122,9 +124,7 @@ class MarkerSet:
 
     @classmethod
     def from_json(cls, doc: dict, where: str = "markers.json") -> MarkerSet:
-        if not isinstance(doc, dict) or doc.get("format") != MARKERS_FORMAT:
-            found = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
-            raise DatasetError(f"{where}: format must be {MARKERS_FORMAT!r}, got {found!r}")
+        validate(doc, "markers", where, DatasetError)
         out = []
         for i, entry in enumerate(doc.get("markers", [])):
             try:
@@ -159,7 +159,8 @@ class MarkerSet:
 
 
 def save_markers(markers: MarkerSet, path: str | Path) -> None:
-    Path(path).write_text(json.dumps(markers.to_json(), indent=2) + "\n")
+    """Writes ``markers`` as a ``prvd-markers/1`` JSON file (checked against its schema)."""
+    write_json(path, markers.to_json(), "markers")
 
 
 def load_markers(path: str | Path) -> MarkerSet:
@@ -171,8 +172,5 @@ def load_markers(path: str | Path) -> MarkerSet:
     path = Path(path)
     if not path.is_file():
         raise DatasetError(f"{path}: no such marker file (a prvd-markers/1 markers.json is required)")
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise DatasetError(f"{path}: not valid JSON ({exc})") from exc
+    doc = load_json(path, "markers", DatasetError)
     return MarkerSet.from_json(doc, where=str(path))

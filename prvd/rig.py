@@ -12,11 +12,15 @@ The camera model is OpenCV's pinhole model with its five-coefficient lens distor
 
 The camera looks along +z of its frame, image x points right and y down, and pixel (0, 0)
 is the centre of the top-left pixel.
+
+``rig.json`` follows the published schema ``prvd/schemas/rig.schema.json`` (checked with
+:mod:`prvd.schema` on every load); what a schema cannot say is checked here: R is a rotation
+(R Rᵀ = I and det R = +1 within 1e-6), camera names are unique, and the stereo pair's optical
+centres in a file are at least :data:`MIN_BASELINE` apart.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -25,8 +29,13 @@ from pathlib import Path
 import numpy as np
 
 from .errors import CalibrationError, UnknownNameError
+from .schema import read_json, validate, write_json
 
 RIG_FORMAT = "prvd-rig/1"
+# [m] Closest the stereo pair's optical centres may be: at baseline b the depth error per pixel
+# of disparity is z²/(f·b) (1 m away at f = 500 px and b = 1 mm: 2 m), and at b = 0 the two
+# rays coincide and triangulation is singular.
+MIN_BASELINE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -68,7 +77,8 @@ class Camera:
                 f"camera {self.name!r}: image size must be positive, got {self.width}x{self.height}"
             )
         if not np.allclose(self.R @ self.R.T, np.eye(3), atol=1e-6) or np.linalg.det(self.R) < 0:
-            raise CalibrationError(f"camera {self.name!r}: R is not a rotation matrix")
+            raise CalibrationError(f"camera {self.name!r}: R is not a rotation matrix "
+                                   "(R Rᵀ = I and det R = +1, within 1e-6)")
         if self.K[0, 0] <= 0 or self.K[1, 1] <= 0:
             raise CalibrationError(f"camera {self.name!r}: focal lengths must be positive")
 
@@ -264,10 +274,18 @@ class Camera:
         }
 
     @classmethod
-    def from_json(cls, entry: dict, where: str = "rig.json") -> Camera:
-        missing = [k for k in ("name", "width", "height", "K", "dist", "R", "t") if k not in entry]
-        if missing:
-            raise CalibrationError(f"{where}: camera entry lacks {', '.join(missing)}")
+    def from_json(cls, entry: dict, where: str = "rig.json", field: str = "camera") -> Camera:
+        """A camera from its ``rig.json`` entry, checked against the rig schema's camera.
+
+        Args:
+            entry: The camera's object.
+            where: The file, for messages.
+            field: Where ``entry`` is in the file (``cameras[1]``), for messages.
+
+        Raises:
+            CalibrationError: The entry breaks the schema or is not a valid camera.
+        """
+        validate(entry, "rig", where, CalibrationError, part="camera", at=field)
         try:
             return cls(
                 name=str(entry["name"]),
@@ -278,8 +296,8 @@ class Camera:
                 R=np.asarray(entry["R"], dtype=float),
                 t=np.asarray(entry["t"], dtype=float),
             )
-        except (TypeError, ValueError) as exc:
-            raise CalibrationError(f"{where}: camera {entry.get('name')!r}: {exc}") from exc
+        except (TypeError, ValueError, CalibrationError) as exc:
+            raise CalibrationError(f"{where}: {field}: {exc}") from exc
 
 
 @dataclass(frozen=True)
@@ -328,18 +346,35 @@ class StereoRig:
 
     @classmethod
     def from_json(cls, doc: dict, where: str = "rig.json") -> StereoRig:
+        """A rig from a ``prvd-rig/1`` document.
+
+        Raises:
+            CalibrationError: The document breaks ``rig.schema.json``, or a camera is not
+                valid (R not a rotation), or names repeat, or the stereo pair shares a centre.
+        """
         if not isinstance(doc, dict) or doc.get("format") != RIG_FORMAT:
-            found = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
-            raise CalibrationError(f"{where}: format must be {RIG_FORMAT!r}, got {found!r}")
-        cams = doc.get("cameras")
-        if not isinstance(cams, list):
-            raise CalibrationError(f"{where}: 'cameras' must be a list")
-        return cls(tuple(Camera.from_json(c, where) for c in cams))
+            validate(doc, "rig", where, CalibrationError)  # says what is wrong at the top
+        cameras = []
+        for i, entry in enumerate(doc["cameras"] if isinstance(doc.get("cameras"), list) else []):
+            # Each camera first: what is wrong inside one says more than a count of them.
+            cameras.append(Camera.from_json(entry, where, f"cameras[{i}]"))
+        validate(doc, "rig", where, CalibrationError)
+        try:
+            rig = cls(tuple(cameras))
+        except CalibrationError as exc:
+            raise CalibrationError(f"{where}: cameras: {exc}") from exc
+        if rig.baseline < MIN_BASELINE:
+            raise CalibrationError(
+                f"{where}: cameras: the stereo pair {rig.names[0]!r} and {rig.names[1]!r} has its optical "
+                f"centres {1e3 * rig.baseline:.3g} mm apart; expected at least {1e3 * MIN_BASELINE:g} mm "
+                "(two cameras at one place see no depth: triangulation is singular)"
+            )
+        return rig
 
 
 def save_rig(rig: StereoRig, path: str | Path) -> None:
-    """Writes ``rig`` as a ``prvd-rig/1`` JSON file."""
-    Path(path).write_text(json.dumps(rig.to_json(), indent=2) + "\n")
+    """Writes ``rig`` as a ``prvd-rig/1`` JSON file (checked against ``rig.schema.json``)."""
+    write_json(path, rig.to_json(), "rig")
 
 
 def load_rig(path: str | Path) -> StereoRig:
@@ -351,11 +386,8 @@ def load_rig(path: str | Path) -> StereoRig:
     path = Path(path)
     if not path.is_file():
         raise CalibrationError(f"{path}: no such rig file (a prvd-rig/1 rig.json is required)")
-    try:
-        doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise CalibrationError(f"{path}: not valid JSON ({exc})") from exc
-    return StereoRig.from_json(doc, where=str(path))
+    doc = read_json(path, CalibrationError)
+    return StereoRig.from_json(doc, where=str(path))  # validates against rig.schema.json
 
 
 def intrinsics_from_fovy(fovy_deg: float, width: int, height: int) -> np.ndarray:

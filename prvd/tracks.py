@@ -1,4 +1,9 @@
-"""Marker tracks, the ``tracks.npz`` / ``tracks.csv`` contract between vision and learning."""
+"""Marker tracks, the ``tracks.npz`` / ``tracks.csv`` contract between vision and learning.
+
+:meth:`Tracks.load` checks a file against :data:`TRACKS_ARRAYS` (shapes with F frames and M
+markers, kinds), status codes 0-3, finite times, and positions that are finite wherever a
+marker has an estimate (status below 3) and within :data:`MAX_COORDINATE` of the origin.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DatasetError
+from .schema import check_arrays, read_npz
 
 # Status codes of a marker at a frame.
 MEASURED_BOTH = 0  # measured in both views
@@ -17,6 +23,17 @@ MEASURED_ONE = 1  # measured in one view
 PREDICTED = 2  # not seen: predicted through an occlusion
 LOST = 3  # no estimate
 STATUS_NAMES = ("both", "one", "predicted", "lost")
+# The arrays of tracks.npz (DESIGN.md): shape with F frames and M markers, and kind.
+TRACKS_ARRAYS = {
+    "time": (("F",), "number"),
+    "marker_names": (("M",), "string"),
+    "position": (("F", "M", 3), "number"),
+    "status": (("F", "M"), "integer"),
+    "covariance": (("F", "M", 3, 3), "number"),
+}
+# [m] Largest world coordinate of a track: a thousand times a workcell's size, and small enough
+# that squared distances of positions stay far from a double's overflow (1e308).
+MAX_COORDINATE = 1e3
 
 
 @dataclass
@@ -56,14 +73,38 @@ class Tracks:
 
     @classmethod
     def load(cls, path: str | Path) -> Tracks:
+        """Reads a ``tracks.npz`` file.
+
+        Raises:
+            DatasetError: The file is missing, corrupt or truncated, lacks an array, or breaks
+                the contract (shapes, status codes 0-3, finite times, positions finite where
+                estimated and within :data:`MAX_COORDINATE`); the message names the array.
+        """
         path = Path(path)
         if not path.is_file():
             raise DatasetError(f"{path}: no such tracks file")
-        with np.load(path, allow_pickle=False) as npz:
-            missing = {"time", "marker_names", "position", "status", "covariance"} - set(npz.files)
-            if missing:
-                raise DatasetError(f"{path}: not a tracks file, lacks {', '.join(sorted(missing))}")
-            return cls(**{k: npz[k] for k in ("time", "marker_names", "position", "status", "covariance")})
+        arrays = read_npz(path, DatasetError)
+        if not set(TRACKS_ARRAYS) & set(arrays):
+            raise DatasetError(f"{path}: not a tracks file (none of the arrays {', '.join(TRACKS_ARRAYS)})")
+        check_arrays(arrays, TRACKS_ARRAYS, str(path), DatasetError)
+        status, position = arrays["status"], arrays["position"]
+        bad = (status < MEASURED_BOTH) | (status > LOST)
+        if np.any(bad):
+            k, m = np.argwhere(bad)[0]
+            raise DatasetError(f"{path}: status[{k}, {m}]: {status[k, m]} is not a status code; expected "
+                               f"0 (both views), 1 (one view), 2 (predicted) or 3 (lost)")
+        if not np.all(np.isfinite(arrays["time"])):
+            raise DatasetError(f"{path}: time: holds NaN or Infinity; expected finite times in [s]")
+        with np.errstate(invalid="ignore"):
+            estimated = (status < LOST)[..., None]
+            wrong = (estimated & ~np.isfinite(position)) | (np.abs(position) > MAX_COORDINATE)
+        if np.any(wrong):
+            k, m, _ = np.argwhere(wrong)[0]
+            raise DatasetError(f"{path}: position[{k}, {m}]: {position[k, m].tolist()} with status "
+                               f"{status[k, m]}; expected finite coordinates within {MAX_COORDINATE:g} m "
+                               "where a marker has an estimate (NaN only with status 3, lost)")
+        return cls(time=arrays["time"], marker_names=arrays["marker_names"], position=position,
+                   status=status.astype(np.uint8), covariance=arrays["covariance"])
 
 
 def _atomic(path: Path, write) -> None:

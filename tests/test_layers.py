@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "prvd"
-BOTTOM = {"errors", "geometry", "rig", "markers", "demo", "tracks", "command"}
+BOTTOM = {"errors", "geometry", "schema", "rig", "markers", "demo", "tracks", "command"}
 # What each part may import besides itself and the bottom layer.
 ALLOWED = {
     "world": set(),
@@ -17,7 +17,7 @@ ALLOWED = {
     "program": {"learn"},
     "robot": {"world", "program", "learn"},
 }
-BOTTOM_ALLOWED = {"errors", "geometry", "rig", "markers"}  # what the bottom layer may import
+BOTTOM_ALLOWED = {"errors", "geometry", "schema", "rig", "markers"}  # what the bottom layer may import
 
 
 def _part(module: str) -> str:

@@ -8,9 +8,9 @@ from prvd.errors import CalibrationError, UnknownNameError
 from prvd.rig import Camera, StereoRig, intrinsics_from_fovy, load_rig, look_at_rotation, save_rig
 
 
-def _camera(dist=(0.0,) * 5, name="left"):
-    R = look_at_rotation([0.3, 0.5, 0.8], [0.0, 0.0, 0.05])
-    t = -R @ np.array([0.3, 0.5, 0.8])
+def _camera(dist=(0.0,) * 5, name="left", eye=(0.3, 0.5, 0.8)):
+    R = look_at_rotation(eye, [0.0, 0.0, 0.05])
+    t = -R @ np.array(eye)
     return Camera(name, 640, 480, intrinsics_from_fovy(45.0, 640, 480), np.array(dist), R, t)
 
 
@@ -24,7 +24,7 @@ def test_projection_matches_opencv(dist):
 
 
 def test_rig_round_trip_and_lookup(tmp_path):
-    rig = StereoRig((_camera(name="left"), _camera(name="right")))
+    rig = StereoRig((_camera(name="left"), _camera(name="right", eye=(0.42, 0.5, 0.8))))
     save_rig(rig, tmp_path / "rig.json")
     back = load_rig(tmp_path / "rig.json")
     np.testing.assert_allclose(back.camera("right").K, rig.camera("right").K)
