@@ -12,16 +12,41 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .command import Command, Console, add_commands, run_command, write_atomic
+from .command import Bounded, Command, Console, add_commands, run_command, write_atomic
 from .errors import PrvdError
+from .program.from_path import MAX_TOLERANCE, MIN_TOLERANCE
+
+# The bounds of the numeric options (README, "Bounds of the options"); argparse refuses a
+# value outside them, or NaN or infinity, with exit 2 before any work.
+DEMOS = Bounded(int, 1, 1000, reason="a set for learning has a handful; 1000 demos take hours to render")
+SEED = Bounded(int, 0, (2**32 - 1000) // 1000, reason="demo i uses seed*1000 + i, a 32-bit seed")
+LAYOUT_SEED = Bounded(int, 0, 2**32 - 1, reason="a 32-bit seed")
+FPS = Bounded(float, 1, 240, "Hz", "240 Hz is a fast machine-vision camera; every frame is rendered")
+# 4096 px: a 4K sensor's width; the renderer's framebuffer (and a lens-distortion canvas up
+# to 1.5x wider) stays within what Mesa's EGL allocates here (16384 px; 32768 fails).
+PIXELS = Bounded(int, 16, 4096, "px", "from a tiny view to a 4K sensor")
+FOVY = Bounded(float, 1, 170, "deg", "a pinhole camera's field of view")
+BASELINE = Bounded(float, 0.01, 2, "m", "the cameras stand around one workcell")
+VERGENCE = Bounded(float, 0, 89, "deg", "the optical axes must still cross in front of the rig")
+CLUSTERS = Bounded(int, 2, 64, reason="each pixel is scored against every cluster, 11 by default")
+# The HOS expansion has (m+1)(m+2)(m+3)/6 Hermite terms: 35 at m = 4, 165 at m = 8; a
+# cluster's few hundred pixels give no usable moments of higher order.
+ORDER = Bounded(int, 3, 8, reason="eq. 2's expansion needs m >= 3; its terms grow as m^3")
+FRAMES = Bounded(int, 1, 100, reason="frames per demo to score; each is segmented by every method")
+TOLERANCE = Bounded(float, MIN_TOLERANCE, MAX_TOLERANCE, "m",
+                    "no finer than the 0.01 mm programs are written to, no coarser than 0.1 m")
+# Eq. 1's lambda weighs the squared curvature of a path over s in [0, 1] against the squared
+# misfit in m^2; past 1e6 the fit is the least-squares line whatever the value.
+LAM = Bounded(float, 1e-12, 1e6, reason="GCV's choice lies well inside; past 1e6 the fit is a straight line")
 
 # prvd generate
 
 
 def _generate_arguments(gen: argparse.ArgumentParser) -> None:
     gen.add_argument("--task", default="pick_place", help="task to demonstrate (default: pick_place)")
-    gen.add_argument("--demos", type=int, default=5, help="number of demonstrations (default: 5)")
-    gen.add_argument("--seed", type=int, default=0, help="seed of the set; demo i uses seed*1000+i")
+    gen.add_argument("--demos", type=DEMOS, default=5, help=DEMOS.help("number of demonstrations", 5))
+    gen.add_argument("--seed", type=SEED, default=0,
+                     help=SEED.help("seed of the set; demo i uses seed*1000+i", 0))
     gen.add_argument("--out", required=True, help="folder of the demo set to write")
     gen.add_argument("--overwrite", action="store_true", help="replace the demo dirs of a non-empty --out")
     gen.add_argument("--video", choices=("png", "mp4"), default="png",
@@ -29,19 +54,20 @@ def _generate_arguments(gen: argparse.ArgumentParser) -> None:
     from .sim.stereo import StereoRigSpec
 
     d = StereoRigSpec()
-    gen.add_argument("--fps", type=float, default=30.0, help="frame rate in Hz (default: 30)")
-    gen.add_argument("--width", type=int, default=d.width, help=f"image width in px (default: {d.width})")
-    gen.add_argument("--height", type=int, default=d.height, help=f"image height in px (default: {d.height})")
-    gen.add_argument("--fovy", type=float, default=d.fovy_deg,
-                     help=f"vertical field of view in degrees (default: {d.fovy_deg:g})")
-    gen.add_argument("--baseline", type=float, default=d.baseline,
-                     help=f"distance between the cameras in m (default: {d.baseline:g})")
-    gen.add_argument("--vergence", type=float, default=None,
-                     help="angle between the optical axes in degrees (default: converge on the "
-                     "workspace centre; 0 for parallel cameras)")
-    gen.add_argument("--layout-seed", type=int, default=None, metavar="N",
-                     help="draw the task's layout (object and target positions, block size and colour) "
-                     "from seed N >= 0, shared by every demo of the set (default: the nominal layout)")
+    gen.add_argument("--fps", type=FPS, default=30.0, help=FPS.help("frame rate", 30))
+    gen.add_argument("--width", type=PIXELS, default=d.width, help=PIXELS.help("image width", d.width))
+    gen.add_argument("--height", type=PIXELS, default=d.height, help=PIXELS.help("image height", d.height))
+    gen.add_argument("--fovy", type=FOVY, default=d.fovy_deg,
+                     help=FOVY.help("vertical field of view", f"{d.fovy_deg:g}"))
+    gen.add_argument("--baseline", type=BASELINE, default=d.baseline,
+                     help=BASELINE.help("distance between the cameras", f"{d.baseline:g}"))
+    gen.add_argument("--vergence", type=VERGENCE, default=None,
+                     help=VERGENCE.help("angle between the optical axes", "converge on the "
+                                        "workspace centre; 0 for parallel cameras"))
+    gen.add_argument("--layout-seed", type=LAYOUT_SEED, default=None, metavar="N",
+                     help=LAYOUT_SEED.help("draw the task's layout (object and target positions, block size "
+                                           "and colour) from seed N, shared by every demo of the set",
+                                           "the nominal layout"))
     gen.add_argument("--conditions", default="clean", metavar="NAME|FILE.json",
                      help="imaging conditions: a preset (clean: flat evenly lit markers and an ideal camera, "
                      "the default; lab: a realistic well-lit lab; hard: everything turned up) or a "
@@ -78,11 +104,11 @@ def _track_arguments(trk: argparse.ArgumentParser) -> None:
     trk.add_argument("demo", help="the demo dir")
     trk.add_argument("--method", choices=("hos", "mahalanobis", "euclidean"), default="hos",
                      help="colour clustering (default: hos, the paper's eq. 2)")
-    trk.add_argument("--clusters", type=int, default=None,
-                     help="colour clusters in all: one per marker plus background ones "
-                     "(default: markers + 6)")
-    trk.add_argument("--order", type=int, default=4,
-                     help="order m of the HOS (Gram-Charlier) expansion, >= 3 (default: 4)")
+    trk.add_argument("--clusters", type=CLUSTERS, default=None,
+                     help=CLUSTERS.help("colour clusters in all: one per marker plus background ones, "
+                                        "more than the markers", "markers + 6"))
+    trk.add_argument("--order", type=ORDER, default=4,
+                     help=ORDER.help("order m of the HOS (Gram-Charlier) expansion", 4))
     trk.add_argument("--model", choices=("cv", "ca"), default="cv",
                      help="IEKF motion model: constant velocity or constant acceleration")
     trk.add_argument("--full-frame", action="store_true",
@@ -184,7 +210,8 @@ def _compare_arguments(cmp_: argparse.ArgumentParser) -> None:
                       "or several imaging conditions")
     cmp_.add_argument("--methods", default="hos,mahalanobis,euclidean,sklearn-gmm",
                       help="comma-separated methods (default: all three and sklearn-gmm)")
-    cmp_.add_argument("--frames", type=int, default=6, help="frames per demo (default: 6)")
+    cmp_.add_argument("--frames", type=FRAMES, default=6,
+                      help=FRAMES.help("frames per demo, at most the demo's own", 6))
     cmp_.add_argument("--out", default=".", help="folder for clustering_<condition>.csv and .png, one pair "
                       "per condition of the demos (their meta.json's conditions; clean when none)")
 
@@ -249,10 +276,10 @@ def _learn_arguments(lrn: argparse.ArgumentParser) -> None:
                      help="marker trajectories from truth.npz or from the vision tracker (a demo's "
                      "tracks.npz if it has one, else tracked now)")
     lrn.add_argument("--out", required=True, help="folder to write the results into")
-    lrn.add_argument("--tolerance", type=float, default=0.003,
-                     help="largest path deviation of a MOVES or CURVE in m (default: 0.003)")
-    lrn.add_argument("--lam", type=float, default=None,
-                     help="smoothing parameter of eq. 1 for the position (default: by GCV)")
+    lrn.add_argument("--tolerance", type=TOLERANCE, default=0.003,
+                     help=TOLERANCE.help("largest path deviation of a MOVES or CURVE", 0.003))
+    lrn.add_argument("--lam", type=LAM, default=None,
+                     help=LAM.help("smoothing parameter of eq. 1 for the position, in m^2", "by GCV"))
     lrn.add_argument("--overwrite", action="store_true", help="replace the results in a non-empty --out")
 
 
@@ -278,7 +305,8 @@ def _execute_arguments(exe: argparse.ArgumentParser) -> None:
                      "and target positions, block size and colour; default: the task's nominal layout)")
     exe.add_argument("--path", help="a learned path.npz to score the execution against")
     exe.add_argument("--out", help="report file (default: report.json next to the program)")
-    exe.add_argument("--seed", type=int, default=0, help="seed of the servo noise")
+    exe.add_argument("--seed", type=LAYOUT_SEED, default=0,
+                     help=LAYOUT_SEED.help("seed of the servo noise", 0))
     exe.add_argument("--video", help="an mp4 file to film the execution into (the workcell's view camera, "
                      "640x480)")
 
@@ -341,20 +369,20 @@ def _report_summary(report, out) -> str:
 
 def _run_arguments(run: argparse.ArgumentParser) -> None:
     run.add_argument("--task", default="pick_place", help="task (default: pick_place)")
-    run.add_argument("--demos", type=int, default=5, help="number of demonstrations (default: 5)")
+    run.add_argument("--demos", type=DEMOS, default=5, help=DEMOS.help("number of demonstrations", 5))
     run.add_argument("--robot", default="ur5e", help="ur5e or puma560 (default: ur5e)")
-    run.add_argument("--seed", type=int, default=0, help="seed (default: 0)")
+    run.add_argument("--seed", type=SEED, default=0, help=SEED.help("seed", 0))
     run.add_argument("--out", default="runs/run", help="run folder (default: runs/run)")
-    run.add_argument("--width", type=int, default=640, help="image width in px (default: 640)")
-    run.add_argument("--height", type=int, default=480, help="image height in px (default: 480)")
+    run.add_argument("--width", type=PIXELS, default=640, help=PIXELS.help("image width", 640))
+    run.add_argument("--height", type=PIXELS, default=480, help=PIXELS.help("image height", 480))
     run.add_argument("--placement", choices=("default", "singular"), default="default",
                      help="arm base: the default one, or one that brings the path near a singularity")
     run.add_argument("--conditions", default="clean", metavar="NAME|FILE.json",
                      help="imaging conditions of the demonstrations: clean (default), lab, hard or a "
                      "prvd-conditions/1 JSON file (see prvd generate --help)")
-    run.add_argument("--layout-seed", type=int, default=None, metavar="N",
-                     help="draw the task's layout from seed N >= 0 for the demonstrations and the robot "
-                     "(default: the nominal layout)")
+    run.add_argument("--layout-seed", type=LAYOUT_SEED, default=None, metavar="N",
+                     help=LAYOUT_SEED.help("draw the task's layout from seed N for the demonstrations and "
+                                           "the robot", "the nominal layout"))
     run.add_argument("--overwrite", action="store_true", help="replace an existing run folder's results")
 
 

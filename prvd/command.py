@@ -129,6 +129,70 @@ def write_atomic(path: str | os.PathLike) -> Iterator[Path]:
             tmp.unlink()
 
 
+@dataclass(frozen=True)
+class Bounded:
+    """An argparse ``type=`` for a numeric option: a finite number within ``[low, high]``.
+
+    Every numeric option of every command uses one, so that no NaN, infinity or absurd
+    value reaches the work: argparse reports a value outside the bounds as
+    ``prvd CMD: error: argument --fps: 1e+06 is above 240 Hz; valid: a number in [1, 240] Hz
+    (REASON)`` and exits 2 before anything is written, and :meth:`help` puts the same range
+    into ``--help``.
+
+    Attributes:
+        kind: ``int`` or ``float``.
+        low: Smallest valid value, in ``unit``.
+        high: Largest valid value, in ``unit``; ``inf`` for a finite number with no upper bound.
+        unit: Unit of the value, for messages (``"Hz"``, ``"px"``, ``"m"``; ``""`` for a count).
+        reason: Why the bounds are where they are, in a few words, for the error message.
+    """
+
+    kind: type = float
+    low: float = -float("inf")
+    high: float = float("inf")
+    unit: str = ""
+    reason: str = ""
+
+    def __call__(self, text: str) -> int | float:
+        try:
+            value = self.kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {self._article()}; "
+                                             f"valid: {self.range}") from None
+        if value != value or value in (float("inf"), -float("inf")):
+            raise argparse.ArgumentTypeError(f"{text} is not a finite number; valid: {self.range}")
+        if value < self.low or value > self.high:
+            side = (f"below {self._number(self.low)}" if value < self.low
+                    else f"above {self._number(self.high)}")
+            why = f" ({self.reason})" if self.reason else ""
+            raise argparse.ArgumentTypeError(f"{text} is {side}{self._unit()}; valid: {self.range}{why}")
+        return value
+
+    def _article(self) -> str:
+        return "an integer" if self.kind is int else "a number"
+
+    def _unit(self) -> str:
+        return f" {self.unit}" if self.unit else ""
+
+    @staticmethod
+    def _number(value: float) -> str:
+        return f"{value:g}" if abs(value) < 1e6 or float(value) != int(value) else f"{int(value)}"
+
+    @property
+    def range(self) -> str:
+        """``a number in [1, 240] Hz``, ``an integer >= 0``."""
+        if self.high == float("inf"):
+            text = f"{self._article()} >= {self._number(self.low)}" if self.low > -float("inf") else (
+                f"a finite {self._article()[2:].lstrip()}")
+            return text + self._unit()
+        return f"{self._article()} in [{self._number(self.low)}, {self._number(self.high)}]{self._unit()}"
+
+    def help(self, text: str, default: object = None) -> str:
+        """``text`` with the range and the default: ``frame rate (a number in [1, 240] Hz; default: 30)``."""
+        tail = f"; default: {default}" if default is not None else ""
+        return f"{text} ({self.range}{tail})"
+
+
 def add_commands(subparsers: argparse._SubParsersAction, commands: Iterable[Command]) -> None:
     """Adds each command's parser, with ``-q``/``--quiet`` where it has one."""
     for command in commands:

@@ -12,7 +12,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from prvd import geometry as rot
-from prvd.cli import build_parser
+from prvd.cli import build_parser, main
 from prvd.command import Console, check_outputs
 from prvd.errors import PrvdError, UnknownNameError
 from prvd.geometry import bezier_points
@@ -46,6 +46,7 @@ from prvd.program import (
     segments_for_tolerance,
     write_program,
 )
+from prvd.program.commands import MAX_DELAY
 from prvd.program.from_path import program_from_path, task_end
 from prvd.program.numbers import RESOLUTION
 from prvd.program.writer import HEADER
@@ -289,7 +290,7 @@ def _random_program(rng: random.Random) -> Program:
         elif kind == 4:
             commands.append(Rotate(ang(), ang(), ang()))
         else:
-            commands.append(Delay(rng.choice([rng.uniform(0, 100), 0.0, 3600.0, 0.0005])))
+            commands.append(Delay(rng.choice([rng.uniform(0, 100), 0.0, MAX_DELAY, 0.0005])))
     comments = [rng.choice([None, "grasp", " # two  words ", "", "naïve ünïcode"]) for _ in commands]
     return Program(rng.choice([None, "p", "_x9"]), commands, comments=comments)
 
@@ -438,6 +439,14 @@ BAD_PROGRAMS = [  # text, line of the error, pattern of its message
     bad("aperture-in-mm", "CLOSE 80\n", 1,
         r"CLOSE aperture 80 m is above 1 m; apertures are in metres \(80 mm is 0.08\)"),
     bad("negative-delay", "DELAY -1\n", 1, r"DELAY must be >= 0 s, got -1"),
+    bad("delay-in-ms", "DELAY 1500\n", 1,
+        r"DELAY 1500 s is above 600 s, the longest wait a program holds; .*\(1500 ms is 1.5 s\)"),
+    bad("endless-delay", "DELAY 1e300\n", 1, r"DELAY 1e\+300 s is above 600 s, .* in seconds$"),
+    bad("tiny-speed", "SPEED 1e-300\n", 1, r"SPEED 1e-300 m/s is below 0.0001 m/s"),
+    bad("long-s", "\u017fpeed 0.2\n", 1,
+        r"unknown command '\u017fpeed': '\u017f' \(U\+017F\) is not an ASCII letter; keywords are ASCII"),
+    bad("dotless-i", "MOVE 0.4 0 0.3 0 0 0\nROTATE 0 0 0\n\u0131nvalid\n", 3, r"U\+0131\) is not an ASCII"),
+    bad("kelvin-k", "PROGRAM a\nMOVE 0.4 0 0.3 0 0 0\nC\u212aOSE 0\n", 3, r"'\u212a' \(U\+212A\)"),
     bad("program-not-first", "SPEED 0.1\nPROGRAM late\n", 2,
         r"PROGRAM must come before every other command; SPEED comes first"),
     bad("program-twice", "PROGRAM a\n# b\nPROGRAM b\n", 3,
@@ -682,11 +691,14 @@ def test_check_ok_and_json(tmp_path, capsys):
 def test_check_reports_the_error_with_exit_code_2(tmp_path, capsys):
     path = tmp_path / "bad.prvd"
     path.write_text("MOVE 0.4 0 0.3 0 0 0\nSPEED 0\n")
-    assert _run(["check", str(path)]) == 2
+    assert main(["check", str(path)]) == 2
     out = capsys.readouterr()
-    assert out.out == "" and out.err.startswith(f"{path}:2: SPEED must be > 0 m/s, got 0")
+    assert out.out == "" and out.err.startswith(f"prvd check: error: {path}:2: SPEED must be > 0 m/s, got 0")
     with pytest.raises(ProgramFileError):
         _run(["check", str(tmp_path / "missing.prvd")])
+    assert main(["check", str(tmp_path / "missing.prvd")]) == 2
+    missing = tmp_path / "missing.prvd"
+    assert capsys.readouterr().err.startswith(f"prvd check: error: cannot read program {missing}")
 
 
 def test_export_prints_or_writes(tmp_path, capsys):
@@ -711,8 +723,10 @@ def test_export_bad_input_writes_nothing(tmp_path):
         _run(["export", str(bad), "--to", "kuka", "--out", str(out)])
     good = tmp_path / "good.prvd"
     good.write_text(SMALL)
-    with pytest.raises(PrvdError, match="chord tolerance must be > 0"):
+    with pytest.raises(SystemExit, match="2"):
         _run(["export", str(good), "--to", "rapid", "--out", str(out), "--chord-tolerance", "0"])
+    with pytest.raises(PrvdError, match=r"--base X = 1e\+308 m is outside \[-10, 10\] m"):
+        _run(["export", str(good), "--to", "rapid", "--out", str(out), "--base", "1e308", *"00000"])
     with pytest.raises(PrvdError, match="would overwrite the input"):
         _run(["export", str(good), "--to", "rapid", "--out", str(good)])
     assert good.read_text() == SMALL

@@ -35,6 +35,10 @@ MAX_POSITION = 10.0
 MAX_ANGLE_DEG = 360.0
 # No parallel gripper opens 1 m; a larger aperture is almost surely millimetres.
 MAX_APERTURE = 1.0
+# Ten minutes: a demonstration's holds last seconds, so a longer DELAY is almost surely
+# milliseconds written as seconds; the simulator steps the wait at its 2 ms physics step, and
+# 600 s is 300 000 steps (a 1e300 s wait would never end).
+MAX_DELAY = 600.0
 
 # Slack for values that reach a limit through a degree/radian round trip.
 _EPS = 1e-9
@@ -295,7 +299,7 @@ class Delay(Command):
     """DELAY t: wait, the robot at rest.
 
     Attributes:
-        t: Duration in [s], t >= 0.
+        t: Duration in [s], 0 <= t <= 600 (``MAX_DELAY``).
     """
 
     t: float
@@ -309,6 +313,11 @@ class Delay(Command):
         if t < 0:
             raise ProgramValueError(f"DELAY must be >= 0 s, got {format_number(t)}: "
                                     "a program cannot wait a negative time")
+        if t > MAX_DELAY:
+            hint = f" ({format_number(t)} ms is {format_number(t / 1000)} s)" if t / 1000 <= MAX_DELAY else ""
+            raise ProgramValueError(
+                f"DELAY {format_number(t)} s is above {format_number(MAX_DELAY)} s, the longest wait a "
+                f"program holds; times are in seconds{hint}")
 
     def args(self) -> tuple[float, ...]:
         return (self.t,)

@@ -60,10 +60,17 @@ from ..learn.pipeline import LearnedPath
 from ..learn.primitives import MIN_ROTATION, approximate, primitive_path
 from ..learn.segment import GripperEvent, Segment, Segmentation
 from .commands import Close, Command, Curve, Delay, Move, MoveS, Open, Rotate, Speed
+from .errors import ProgramValueError
+from .numbers import format_number
 from .pose import Pose
 from .program import Program
 
 DEFAULT_TOLERANCE = 0.003  # [m]
+# The tolerance's range [m]: no finer than the text's position resolution (0.01 mm,
+# numbers.DECIMALS), which no written program can beat; no coarser than 0.1 m, at which a
+# single MOVES would cut across a tabletop task's whole path.
+MIN_TOLERANCE = 1e-5
+MAX_TOLERANCE = 0.1
 # Largest angle between the path's orientation and a command's (slerped) one: five times the
 # ~1° a learned orientation wavers by from demonstration to demonstration.
 DEFAULT_TURN_TOLERANCE = np.radians(5.0)  # [rad]
@@ -189,7 +196,8 @@ def program_from_path(
         path: The optimal path (``path.npz``).
         segmentation: Its sub-tasks and gripper events.
         name: PROGRAM name.
-        tolerance: Largest distance [m] allowed between the path and a MOVES or CURVE.
+        tolerance: Largest distance [m] allowed between the path and a MOVES or CURVE, in
+            [``MIN_TOLERANCE``, ``MAX_TOLERANCE``] = [1e-5, 0.1] m.
         free_labels: Segment labels written as one joint-interpolated MOVE.
         turn_tolerance: Largest angle [rad] allowed between the path's orientation and a
             command's.
@@ -197,7 +205,15 @@ def program_from_path(
     Returns:
         The program, rounded as its text holds it and each command commented with its
         sub-task, and the report on that program.
+
+    Raises:
+        ProgramValueError: ``tolerance`` is not a number within its range (NaN included).
     """
+    if not (isinstance(tolerance, (int, float)) and MIN_TOLERANCE <= tolerance <= MAX_TOLERANCE):
+        raise ProgramValueError(
+            f"tolerance {tolerance!r} m is outside [{format_number(MIN_TOLERANCE)}, "
+            f"{format_number(MAX_TOLERANCE)}] m: no finer than the 0.01 mm a program's positions are "
+            "written to, no coarser than 0.1 m, which would cut across the whole path")
     pos, quat = path.position, path.quat
     segments = segmentation.segments
     end = task_end(segmentation)

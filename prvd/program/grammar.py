@@ -46,7 +46,8 @@ surrounding whitespace, is kept in ``Program.comments`` and written back as
 so the writer's header comes back unchanged. (The parser used to drop every comment; a text
 that parsed then parses to the same commands now.)
 
-Keywords are case-insensitive (``move`` is ``MOVE``); the writer uses upper case. A line
+Keywords are ASCII letters, case-insensitive (``move`` is ``MOVE``; ``ſpeed``, whose long s
+Python's ``str.upper()`` turns into an S, is no keyword); the writer uses upper case. A line
 ends at ``\n``; a ``\r`` before it is dropped; a byte-order mark at the start of a file is
 ignored. Letters and digits are ASCII; ``nan``, ``inf`` and ``1_000`` are not numbers.
 
@@ -67,9 +68,13 @@ Meaning:
 
 Rules, each reported with its line (:class:`~prvd.program.errors.ProgramSyntaxError`):
 
-- ``0.0001 <= v <= 10`` m/s (0.0001 m/s is the resolution of speeds: a slower speed would
-  be written 0); ``0 <= a <= 1`` m; ``t >= 0`` s; every coordinate within ±10 m and every
-  angle within ±360° (larger values are almost always millimetres or typos).
+- Every number is bounded (``prvd.program.commands``, each bound beside its reason):
+  ``0.0001 <= v <= 10`` m/s (0.0001 m/s is the resolution of speeds: a slower speed would
+  be written 0, and v = 0 never arrives); ``0 <= a <= 1`` m; ``0 <= t <= 600`` s (ten
+  minutes: longer is almost surely milliseconds, and a simulated wait is stepped every
+  2 ms); every coordinate within ±10 m and every angle within ±360° (larger values are
+  almost always millimetres or typos). A parsed program's numbers are therefore finite and
+  small enough that every exporter writes them as finite numbers, no speed as 0.
 - Numbers are finite; each command has exactly its count of numbers.
 - PROGRAM at most once, before every other command, with a valid name.
 - MOVES, CURVE and ROTATE start from the current pose, which is unknown until the first
@@ -122,6 +127,7 @@ def parse_program(text: str, path: str | os.PathLike[str] = "<string>") -> Progr
     commands: list[Command] = []
     have_move = False
     comments: list[str | None] = []
+    lines: list[int] = []
     for number, raw in enumerate(text.removeprefix("\ufeff").split("\n"), start=1):
         code, _, comment = raw.partition("#")
         tokens = code.split()
@@ -129,6 +135,9 @@ def parse_program(text: str, path: str | os.PathLike[str] = "<string>") -> Progr
             continue
         keyword = tokens[0].upper()
         try:
+            if not tokens[0].isascii():
+                # str.upper() maps some non-ASCII letters onto ASCII ones ("ſpeed" -> "SPEED").
+                raise _Error(_non_ascii_message(tokens[0]))
             if keyword == "PROGRAM":
                 if name is not None:
                     raise _Error(f"PROGRAM given twice; the program is already named {name!r} "
@@ -149,7 +158,8 @@ def parse_program(text: str, path: str | os.PathLike[str] = "<string>") -> Progr
         have_move = have_move or keyword == "MOVE"
         commands.append(command)
         comments.append(comment.strip() or None)
-    return Program(name, tuple(commands), comments=tuple(comments))
+        lines.append(number)
+    return Program(name, tuple(commands), comments=tuple(comments), lines=tuple(lines))
 
 
 def load_program(path: str | os.PathLike[str]) -> Program:
@@ -212,6 +222,12 @@ def _parse_numbers(cls: type[Command], args: list[str]) -> list[float]:
     if len(values) != n:
         raise _Error(count_message(cls, len(values)))
     return values
+
+
+def _non_ascii_message(word: str) -> str:
+    char = next(c for c in word if not c.isascii())
+    return (f"unknown command {word!r}: {char!r} (U+{ord(char):04X}) is not an ASCII letter; keywords "
+            f"are ASCII, in any case: {', '.join(sorted(KEYWORDS))}")
 
 
 def _unknown_message(word: str) -> str:

@@ -32,6 +32,8 @@ class Program:
             none at all (then it becomes None for each). The writer prints it after the
             command, ``MOVES ...  # grasp``; :func:`prvd.program.program_from_path` puts
             each command's sub-task there. Stored stripped; a blank one becomes None.
+        lines: The 1-based line of each command in ``source`` (the parser sets them), or
+            empty when the program was built in code; not part of equality.
 
     Raises:
         ProgramValueError: A bad name, an element that is not a command, a MOVES, CURVE
@@ -43,6 +45,7 @@ class Program:
     commands: tuple[Command, ...] = ()
     source: Path | None = field(default=None, compare=False)
     comments: tuple[str | None, ...] = ()
+    lines: tuple[int, ...] = field(default=(), compare=False)
 
     def __post_init__(self) -> None:
         if self.name is not None and not (isinstance(self.name, str) and NAME.fullmatch(self.name)):
@@ -58,6 +61,17 @@ class Program:
         if k is not None:
             raise ProgramValueError(f"command {k}: {sequence_message(commands[k].keyword)}")
         object.__setattr__(self, "comments", _check_comments(self.comments, len(commands)))
+        lines = tuple(self.lines)
+        if lines and (len(lines) != len(commands) or not all(isinstance(n, int) and n >= 1 for n in lines)):
+            raise ProgramValueError(f"lines {lines!r}: give one line number >= 1 per command "
+                                    f"({len(commands)}) or none")
+        object.__setattr__(self, "lines", lines)
+
+    def location(self, k: int) -> str:
+        """Where command ``k`` (0-based) is written: ``program.prvd:7``, ``line 7`` or ``command 8``."""
+        if not self.lines:
+            return f"command {k + 1}"
+        return f"{self.source}:{self.lines[k]}" if self.source is not None else f"line {self.lines[k]}"
 
     def annotated(self) -> Iterator[tuple[Command, str | None]]:
         """Each command with its comment (None if it has none)."""
@@ -70,7 +84,7 @@ class Program:
         :mod:`prvd.program.numbers` for the resolutions).
         """
         return Program(name=self.name, commands=tuple(c.rounded() for c in self.commands),
-                       source=self.source, comments=self.comments)
+                       source=self.source, comments=self.comments, lines=self.lines)
 
     def to_text(self) -> str:
         """The canonical ``*.prvd`` text (see :func:`prvd.program.write_program`)."""

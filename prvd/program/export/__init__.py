@@ -26,9 +26,11 @@ def export_program(program: Program, to: str, **options) -> str:
 
     Raises:
         UnknownNameError: ``to`` is no exporter; the message lists those that exist.
+        ExportError: ``base_in_world`` stands outside the workcell (``formatting.check_base``).
     """
     try:
         exporter = EXPORTERS[to]
     except KeyError:
         raise UnknownNameError("exporter", to, EXPORTERS) from None
     return exporter(program, **options)
+

@@ -48,7 +48,7 @@ from ..motion import GripperMotion, JointMotion, LinearMotion, Wait, resolve_mot
 from ..numbers import format_number
 from ..pose import Pose
 from ..program import Program
-from .formatting import fixed, world_pose_text
+from .formatting import check_base, fixed, world_pose_text
 
 # RAPID identifiers have at most 32 characters (ABB, Technical reference manual - RAPID
 # overview, "Identifiers").
@@ -83,7 +83,9 @@ def export_rapid(program: Program, *, base_in_world: Pose | None = None,
     Raises:
         ExportError: The module name would be longer than RAPID allows.
         ProgramValueError: ``chord_tolerance`` is not > 0.
+        ExportError: ``base_in_world`` outside [-10, 10] m, or a number that is not finite.
     """
+    check_base(base_in_world)
     module = f"prvd_{program.name or 'program'}"
     if len(module) > MAX_IDENTIFIER:
         raise ExportError(

@@ -46,7 +46,7 @@ from ..motion import GripperMotion, JointMotion, LinearMotion, Wait, resolve_mot
 from ..numbers import format_number
 from ..pose import Pose
 from ..program import Program
-from .formatting import fixed, world_pose_text
+from .formatting import check_base, fixed, world_pose_text
 
 # Defaults of movej (a=1.4 rad/s², v=1.05 rad/s) and movel/movep (a=1.2 m/s²), URScript manual.
 UR_JOINT_ACCELERATION = 1.4
@@ -88,7 +88,9 @@ def export_urscript(program: Program, *, base_in_world: Pose | None = None,
 
     Raises:
         ProgramValueError: ``chord_tolerance`` is not > 0.
+        ExportError: ``base_in_world`` outside [-10, 10] m, or a number that is not finite.
     """
+    check_base(base_in_world)
     name = f"prvd_{program.name or 'program'}"
     source = f"program {program.name}" if program.name else "an unnamed program"
     frame = "the world frame" if base_in_world is None else (
