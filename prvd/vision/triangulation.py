@@ -61,7 +61,7 @@ def triangulate_many(
 
     Returns:
         (N, 3) points in the world frame in [m]; NaN for points seen in fewer than two
-        views.
+        views, or whose rays coincide (cameras at one place), which fix no depth.
 
     Raises:
         PrvdError: ``pixels`` does not have the shape (N, C, 2).
@@ -76,6 +76,10 @@ def triangulate_many(
     pix, ok = pixels[enough], valid[enough]
     normalised = np.stack([cam.undistort_pixels(pix[:, c]) for c, cam in enumerate(cameras)], axis=1)
     X = _dlt(cameras, normalised, ok)
+    # Rays from cameras at one place coincide: no pair of the views that saw a point lies apart.
+    centres = np.array([cam.position for cam in cameras])
+    apart = np.linalg.norm(centres[:, None] - centres[None], axis=-1) > 1e-9  # [m]
+    coincident = ~np.any(ok[:, :, None] & ok[:, None, :] & apart[None], axis=(1, 2))
 
     def residuals_and_jacobians(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r = np.stack([pix[:, c] - cam.project(X) for c, cam in enumerate(cameras)], axis=1)
@@ -88,6 +92,14 @@ def triangulate_many(
         JtJ = np.einsum("ncij,ncik->njk", J, J)
         Jtr = np.einsum("ncij,nci->nj", J, r)
         finite = np.all(np.isfinite(JtJ), axis=(1, 2)) & np.all(np.isfinite(Jtr), axis=1)
+        # Rays that coincide (two cameras at one place) leave JtJ singular: its determinant,
+        # relative to the cube of its trace (scale-free), falls to rounding error.
+        scale = np.einsum("nii->n", np.where(finite[:, None, None], JtJ, 0.0)) ** 3
+        with np.errstate(invalid="ignore"):
+            singular = finite & ~(np.abs(np.linalg.det(np.where(finite[:, None, None], JtJ, np.eye(3))))
+                                  > 1e-12 * scale)
+        coincident |= singular
+        finite &= ~singular
         # A DLT point behind a camera has no reprojection gradient: it keeps the DLT value.
         step = np.zeros_like(X)
         if np.any(finite):
@@ -95,6 +107,7 @@ def triangulate_many(
         X = X + step
         if np.max(np.abs(step)) < tol:
             break
+    X[coincident] = np.nan
     points[enough] = X
     return points
 
