@@ -75,6 +75,10 @@ class MarkerColourModel:
             absent marker has no bins.
         nominal: (M, 3) nominal colours of the markers in [RGB units].
         cluster_owner: (c,) the marker (0-based) owning each cluster, -1 for none.
+        gate_centre: (c, 3) the colour [RGB units] a pixel of each cluster must lie within
+            ``PIXEL_GATE`` of to be its owner's: the cluster's centre, or, for a cluster
+            owned by its share of a marker's candidate pixels but centred far from the
+            marker's colour, the median of those pixels.
     """
 
     method: str
@@ -85,6 +89,7 @@ class MarkerColourModel:
     present: np.ndarray
     nominal: np.ndarray
     cluster_owner: np.ndarray
+    gate_centre: np.ndarray
 
     @classmethod
     def fit(
@@ -142,6 +147,7 @@ class MarkerColourModel:
         # NEAR_NOMINAL) mostly fall in it: a marker shaded deep on one side pulls its cluster's
         # centre far towards dark while its lit pixels still sit in it.
         candidates = sample[: len(near)]
+        gate_centre = centres.astype(float).copy()
         if len(candidates) and hasattr(clusterer, "predict"):
             nearest = np.argmin(((candidates[:, None, :] - nominal[None]) ** 2).sum(axis=2), axis=1)
             assigned = np.asarray(clusterer.predict(candidates))
@@ -152,6 +158,10 @@ class MarkerColourModel:
                 j = int(np.bincount(mine, minlength=c).argmax())
                 if j < M and owner[j] < 0 and np.mean(mine == j) >= 0.5:
                     owner[j] = k
+                    # Such a cluster's centre lies between the marker and the background it
+                    # also holds (the lab's white index marker and the grey table share one);
+                    # its pixels are the marker's only near the marker's own pixels.
+                    gate_centre[j] = np.median(candidates[nearest == k], axis=0)
         # Each marker's main cluster: its own seed if it kept it, else its owned cluster
         # nearest its colour, else (absent) the free cluster nearest its colour.
         marker_clusters: list[int] = []
@@ -172,7 +182,7 @@ class MarkerColourModel:
             core = np.bincount(np.argmin(d2, axis=1)[d2.min(axis=1) <= CORE_RADIUS**2], minlength=M)
         model = cls(method, clusterer, marker_clusters, table, marker_table,
                     np.array([(owner == k).any() or core[k] >= MIN_PRESENT_PIXELS for k in range(M)]),
-                    nominal.astype(float), owner)
+                    nominal.astype(float), owner, gate_centre)
         counts = np.bincount(np.concatenate([model.marker_labels(np.asarray(im)).ravel() for im in images]),
                              minlength=M + 1)
         model.present &= counts[1:] >= MIN_PRESENT_PIXELS
@@ -196,12 +206,11 @@ class MarkerColourModel:
         idx = (q[..., 0] << 12) | (q[..., 1] << 6) | q[..., 2]
         unknown = np.unique(idx[self.table[idx] == UNKNOWN])
         if unknown.size:
-            centres = np.asarray(self.clusterer.centers_)
             rgb = np.stack([unknown >> 12, (unknown >> 6) & 63, unknown & 63], axis=1) * BIN + (BIN - 1) / 2.0
             labels = np.asarray(self.clusterer.predict(rgb), dtype=np.int16)
             self.table[unknown] = labels
             owner = self.cluster_owner[labels]
-            near = np.linalg.norm(rgb - centres[labels], axis=1) <= PIXEL_GATE
+            near = np.linalg.norm(rgb - self.gate_centre[labels], axis=1) <= PIXEL_GATE
             # The core of each marker's colour is the marker's whatever the cluster.
             gaps = np.linalg.norm(rgb[:, None, :] - self.nominal[None], axis=2)
             nearest = np.argmin(gaps, axis=1)
