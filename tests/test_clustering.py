@@ -332,3 +332,37 @@ def test_pixels_of_one_colour_weigh_as_many(method):
     if method != "euclidean":
         np.testing.assert_allclose(merged.covariances_, listed.covariances_, atol=1e-9)
     assert np.array_equal(merged.predict(X), listed.predict(X + 0.5))
+
+
+def test_hos_cycle_jump_gives_the_partition_of_every_step():
+    """Broad overlapping clusters leave the inner loop cycling; jumping to the cycle's last
+    step must reach the partition and moments that running every step reaches, in fewer."""
+    rng = np.random.default_rng(4)
+    centres = rng.uniform(60, 195, (4, 3))
+    X = np.clip(np.round(np.concatenate([rng.normal(c, 30, (500, 3)) for c in centres])), 0, 255)
+    jumped = HOSClustering(8, seed=0).fit(X)
+    stepped = HOSClustering(8, seed=0)
+    stepped._jump_cycles = False
+    stepped.fit(X)
+    assert jumped.n_iter_ < stepped.n_iter_
+    np.testing.assert_array_equal(jumped.labels_, stepped.labels_)
+    np.testing.assert_array_equal(jumped.centers_, stepped.centers_)
+    np.testing.assert_array_equal(jumped.hermite_coefficients_, stepped.hermite_coefficients_)
+
+
+@pytest.mark.parametrize("bin_levels", [1, 4])
+def test_distinct_colours_match_numpy_unique(bin_levels):
+    """The histogram (4-level bins) and sort (exact colours) paths both give np.unique's bins,
+    counts and inverse, and each bin's mean colour."""
+    from prvd.vision.clustering import _distinct_colours
+
+    X = np.random.default_rng(1).integers(0, 256, (5000, 3)).astype(float)
+    colours, counts, inverse = _distinct_colours(X, bin_levels)
+    q = X.astype(int) // bin_levels
+    codes, ref_inverse, ref_counts = np.unique(q[:, 0] * 65536 + q[:, 1] * 256 + q[:, 2],
+                                               return_inverse=True, return_counts=True)
+    np.testing.assert_array_equal(inverse, ref_inverse)
+    np.testing.assert_array_equal(counts, ref_counts)
+    sums = np.stack([np.bincount(ref_inverse, weights=X[:, ch]) for ch in range(3)], axis=1)
+    means = sums / ref_counts[:, None]
+    np.testing.assert_allclose(colours, means, rtol=0, atol=1e-9)

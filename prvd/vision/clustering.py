@@ -31,6 +31,7 @@ pixels against KMeans's few (see :class:`HOSClustering`).
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 
@@ -62,6 +63,10 @@ DEFAULT_TOL = 0.25
 # (prvd.vision.colour_model): a noisy frame's 20 000 pixels are ~20 000 distinct colours but
 # a few thousand bins.
 HOS_BIN_LEVELS = 4
+
+# Colours binned to at most this many bits a channel are merged through a histogram of every
+# bin (2^18 of them for 6 bits) instead of a sort: 2 ms against 18 ms for a 640x480 frame.
+_TABLE_BITS = 6
 
 # Pixels are classified in blocks of this many rows, so temporaries stay in cache.
 _CHUNK = 1 << 15
@@ -191,18 +196,32 @@ def _distinct_colours(X: np.ndarray, bin_levels: int = 1) -> tuple[np.ndarray, n
     q = X.astype(np.int32) >> shift
     bits = 8 - shift
     code = (q[:, 0] << (2 * bits)) | (q[:, 1] << bits) | q[:, 2]
-    # A plain sort and a binary search: several times faster than np.unique's stable argsort.
-    ordered = np.sort(code)
-    first = np.flatnonzero(np.concatenate([[True], ordered[1:] != ordered[:-1]]))
-    codes = ordered[first]
-    counts = np.diff(np.append(first, n)).astype(float)
-    inverse = np.searchsorted(codes, code)
+    if bits <= _TABLE_BITS:
+        # Few bins: a histogram over all of them and a lookup, no sort.
+        histogram = np.bincount(code, minlength=1 << (3 * bits))
+        codes = np.flatnonzero(histogram)
+        counts = histogram[codes].astype(float)
+        lookup = np.empty(len(histogram), dtype=np.intp)
+        lookup[codes] = np.arange(len(codes))
+        inverse = lookup[code]
+    else:
+        # A plain sort and a binary search: several times faster than np.unique's stable argsort.
+        ordered = np.sort(code)
+        first = np.flatnonzero(np.concatenate([[True], ordered[1:] != ordered[:-1]]))
+        codes = ordered[first]
+        counts = np.diff(np.append(first, n)).astype(float)
+        inverse = np.searchsorted(codes, code)
     if shift == 0:
         colours = np.stack([codes >> 16, (codes >> 8) & 255, codes & 255], axis=1).astype(float)
     else:
         colours = np.stack([np.bincount(inverse, weights=X[:, ch], minlength=len(codes)) for ch in range(3)],
                            axis=1) / counts[:, None]
     return colours, counts, inverse
+
+
+def _state_key(labels: np.ndarray, misfit: np.ndarray) -> bytes:
+    """A hashable fingerprint of an iteration's partition and misfits (equal arrays, equal keys)."""
+    return labels.tobytes() + misfit.tobytes()
 
 
 def _kmeans_pp(X: np.ndarray, w: np.ndarray, c: int, rng: np.random.Generator) -> np.ndarray:
@@ -604,6 +623,7 @@ class HOSClustering(ColourClusterer):
     """
 
     name = "hos"
+    _jump_cycles = True  # False runs every cycling inner step (for the tests)
 
     def __init__(
         self, n_clusters: int = 4, seed: int = 0, max_iter: int = 20, order: int = 4, max_outer: int = 10,
@@ -631,7 +651,21 @@ class HOSClustering(ColourClusterer):
         for j, (a0, a1, _) in enumerate(self.multi_indices_):
             groups.setdefault((int(a0), int(a1)), []).append(j)
         self._groups = [(a0, a1, np.array(rows)) for (a0, a1), rows in groups.items()]
-        self._poly = _Polynomials(self.order)
+        self._group_matrix = np.zeros((len(self._groups), len(self.multi_indices_)))  # (G, K) 0/1
+        for g, (_, _, rows) in enumerate(self._groups):
+            self._group_matrix[g, rows] = 1.0
+        self._group_first = np.array([a0 for a0, _, _ in self._groups])
+        self._group_second = np.array([a1 for _, a1, _ in self._groups])
+        # Products worth forming: He_0 = 1, and an inner sum of a group of order m is a constant.
+        both = (self._group_first > 0) & (self._group_second > 0)
+        self._outer_product = np.flatnonzero(both)
+        self._outer_first = np.flatnonzero(self._group_second == 0)  # He_α0(y0) alone
+        self._outer_second = np.flatnonzero((self._group_first == 0) & (self._group_second > 0))
+        degree = self._group_first + self._group_second
+        self._correction_product = np.flatnonzero((degree > 0) & (degree < self.order))
+        self._correction_outer = np.flatnonzero(degree == self.order)  # the inner sum is a constant
+        self._correction_inner = np.flatnonzero(degree == 0)  # the outer product is 1
+        self._poly = _polynomials(self.order)
         self._coefficients: np.ndarray | None = None  # (P, 2c) of ½ yᵀy and C_k in x̃
         self.covariances_: np.ndarray | None = None
         self.hermite_coefficients_: np.ndarray | None = None
@@ -659,7 +693,13 @@ class HOSClustering(ColourClusterer):
 
         while self.n_outer_ < self.max_outer:
             self.n_outer_ += 1
-            for _ in range(self.max_iter):
+            # With the moments fixed, an inner step maps (labels, misfit) to the next pair and
+            # nothing else: a pair seen before starts a cycle that repeats to max_iter (noise
+            # leaves a few pixels flipping between two clusters), so the loop jumps to the
+            # pair the last of the max_iter steps would reach.
+            seen = {_state_key(labels, misfit): 0} if self._jump_cycles else None
+            states = [(labels, misfit)]
+            for step in range(1, self.max_iter + 1):
                 # Step III (covariances and coefficients stay fixed in the inner loop).
                 self.centers_, _ = _centroids(X, w, labels, c, misfit)
                 self._expand()
@@ -670,6 +710,15 @@ class HOSClustering(ColourClusterer):
                 labels = new
                 if done:
                     break
+                if seen is None:
+                    continue
+                key = _state_key(labels, misfit)
+                if key in seen:
+                    first = seen[key]
+                    labels, misfit = states[first + (self.max_iter - first) % (step - first)]
+                    break
+                seen[key] = step
+                states.append((labels, misfit))
             # Step V.
             self._estimate_moments(X, w, labels, misfit, self.covariances_)
             # Step VI.
@@ -721,25 +770,35 @@ class HOSClustering(ColourClusterer):
         if not self.fast or self.hermite_coefficients_ is None:
             return
         P = self._poly
-        # y = W (x - μ) with x = 127.5 (x̃ + 1): y = A x̃ + b.
-        A = _SCALE * self._whiteners  # (c, 3, 3), row i gives y_i
-        b = np.einsum("kij,kj->ki", self._whiteners, _OFFSET - self.centers_)
         c = self.n_clusters
-        lin = np.stack([P.affine(b[:, i], A[:, i, :]) for i in range(3)])  # (3, c, P): y_i
+        # y = W (x - μ) with x = 127.5 (x̃ + 1): y = A x̃ + b, A = 127.5 W, b = W (127.5 - μ);
+        # lin[i, k] is the affine polynomial y_i of cluster k.
+        lin = np.zeros((3, c, P.P))
+        lin[:, :, 0] = np.einsum("kij,kj->ik", self._whiteners, _OFFSET - self.centers_)
+        lin[:, :, P.unit] = _SCALE * np.swapaxes(self._whiteners, 0, 1)
         he = np.stack(P.hermite(lin.reshape(3 * c, P.P))).reshape(self.order + 1, 3, c, P.P)  # He_n(y_i)
         weights = self.hermite_coefficients_ / self._alpha_factorial  # (c, K)
         # C = Σ over the groups (α0, α1) of He_α0(y0) He_α1(y1) · Σ_α2 w_α He_α2(y2), all
         # groups and clusters in two stacked products.
         a = self.multi_indices_
-        inner = np.zeros((len(self._groups), c, P.P))
-        for g, (_, _, rows) in enumerate(self._groups):
-            inner[g] = np.einsum("kr,rkp->kp", weights[:, rows], he[a[rows, 2], 2])
-        first = np.array([a0 for a0, _, _ in self._groups])
-        second = np.array([a1 for _, a1, _ in self._groups])
-        outer = P.mul(he[first, 0].reshape(-1, P.P), he[second, 1].reshape(-1, P.P))
-        correction = P.mul(outer, inner.reshape(-1, P.P)).reshape(len(self._groups), c, P.P).sum(axis=0)
+        terms = weights.T[:, :, None] * he[a[:, 2], 2]  # (K, c, P): w_α He_α2(y2)
+        inner = (self._group_matrix @ terms.reshape(len(a), -1)).reshape(-1, P.P)
+        inner = inner.reshape(len(self._groups), c, P.P)
+        outer = np.empty_like(inner)
+        g = self._outer_product
+        first, second = he[self._group_first[g], 0], he[self._group_second[g], 1]
+        outer[g] = P.mul(first.reshape(-1, P.P), second.reshape(-1, P.P),
+                         (self.order - 1, self.order - 1)).reshape(len(g), c, P.P)
+        outer[self._outer_first] = he[self._group_first[self._outer_first], 0]
+        outer[self._outer_second] = he[self._group_second[self._outer_second], 1]
+        g = self._correction_product
+        correction = P.mul(outer[g].reshape(-1, P.P), inner[g].reshape(-1, P.P),
+                           (self.order - 1, self.order - 1)).reshape(len(g), c, P.P).sum(axis=0)
+        g = self._correction_outer
+        correction += (outer[g] * inner[g][:, :, :1]).sum(axis=0)
+        correction += inner[self._correction_inner].sum(axis=0)
         flat = lin.reshape(3 * c, P.P)
-        quadratic = 0.5 * P.mul(flat, flat).reshape(3, c, P.P).sum(axis=0)
+        quadratic = 0.5 * P.mul(flat, flat, (1, 1)).reshape(3, c, P.P).sum(axis=0)
         self._coefficients = np.concatenate([quadratic.T, correction.T], axis=1)
 
     def _polynomial_dissimilarity(self, monomials: np.ndarray) -> np.ndarray:
@@ -837,9 +896,19 @@ class _Polynomials:
                     left.append(i)
                     right.append(j)
                     target.append(index[s])
-        self._left, self._right = np.array(left), np.array(right)
-        self._gather = np.zeros((len(target), self.P))
-        self._gather[np.arange(len(target)), target] = 1.0
+        # The pairs sorted by the monomial they make, so that a product is one sum over runs
+        # of pairs; per bound on the factors' degrees, only the pairs that can be non-zero.
+        degree = self.exponents.sum(axis=1)
+        left, right, target = np.array(left), np.array(right), np.array(target)
+        self._pairs = {}
+        for da in range(order + 1):
+            for db in range(order + 1):
+                keep = (degree[left] <= da) & (degree[right] <= db)
+                order_ = np.argsort(target[keep], kind="stable")
+                made = target[keep][order_]
+                targets = np.unique(made)
+                self._pairs[da, db] = (left[keep][order_], right[keep][order_],
+                                       np.searchsorted(made, targets), targets)
 
     def affine(self, constant: np.ndarray, linear: np.ndarray) -> np.ndarray:
         """(c, P) polynomials constant + linear @ x from (c,) and (c, 3)."""
@@ -848,9 +917,15 @@ class _Polynomials:
         out[:, self.unit] = linear
         return out
 
-    def mul(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """(c, P) products of two (c, P) stacks."""
-        return (a[:, self._left] * b[:, self._right]) @ self._gather
+    def mul(self, a: np.ndarray, b: np.ndarray, degrees: tuple[int, int] | None = None) -> np.ndarray:
+        """(c, P) products of two (c, P) stacks, of total degrees at most ``degrees`` if given."""
+        left, right, starts, targets = self._pairs[degrees or (self.order, self.order)]
+        sums = np.add.reduceat(a[:, left] * b[:, right], starts, axis=1)
+        if len(targets) == self.P:
+            return sums
+        out = np.zeros((len(a), self.P))
+        out[:, targets] = sums
+        return out
 
     def hermite(self, y: np.ndarray) -> list[np.ndarray]:
         """He_0(y) ... He_m(y) of a stack of affine polynomials y (c, P), by the recurrence."""
@@ -858,7 +933,7 @@ class _Polynomials:
         one[:, 0] = 1.0
         out = [one, y]
         for n in range(1, self.order):
-            out.append(self.mul(y, out[n]) - n * out[n - 1])
+            out.append(self.mul(y, out[n], (1, n)) - n * out[n - 1])
         return out
 
     def monomials(self, X: np.ndarray) -> np.ndarray:
@@ -870,6 +945,12 @@ class _Polynomials:
             np.multiply(powers[n - 1], X.T, out=powers[n])
         e = self.exponents
         return (powers[e[:, 0], 0] * powers[e[:, 1], 1] * powers[e[:, 2], 2]).T
+
+
+@functools.cache
+def _polynomials(order: int) -> _Polynomials:
+    """The :class:`_Polynomials` of an order, built once (its product tables take ~7 ms)."""
+    return _Polynomials(order)
 
 
 _CLASSES: dict[str, type[ColourClusterer]] = {
