@@ -15,6 +15,7 @@ from . import __version__
 from .command import Bounded, Command, Console, add_commands, run_command, write_atomic
 from .errors import PrvdError
 from .program.from_path import MAX_TOLERANCE, MIN_TOLERANCE
+from .schema import dumps
 
 # The bounds of the numeric options (README, "Bounds of the options"); argparse refuses a
 # value outside them, or NaN or infinity, with exit 2 before any work.
@@ -160,6 +161,8 @@ def _track(args: argparse.Namespace, console: Console) -> int:
     video = _track_video(args)
     if args.truth_report and not demo.has_truth:
         raise PrvdError(f"--truth-report: {demo.path} has no truth.npz (only synthetic demos have one)")
+    if demo.has_truth:
+        demo.truth()  # a corrupt or malformed truth.npz is refused here, before any work is written
     n_markers = len(demo.markers)
     if args.clusters is not None and args.clusters <= n_markers:
         raise PrvdError(f"--clusters must exceed the {n_markers} markers (one cluster each plus "
@@ -338,7 +341,7 @@ def _execute(args: argparse.Namespace, console: Console) -> int:
                                  where=str(args.program), video=video)
     out = _execute_out(args)
     with write_atomic(out) as tmp:
-        report.save(tmp)
+        report.save(tmp, where=out)
     console.say(_report_summary(report, out))
     return 0
 
@@ -437,7 +440,7 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     doc["learned_path_min_singular_value"] = before.min_sigma
     doc["singularity_aware"] = dict(aware.to_json(), path_min_singular_value=after.min_sigma)
     with write_atomic(out / "report.json") as tmp:
-        tmp.write_text(json.dumps(doc, indent=2) + "\n")
+        tmp.write_text(dumps(doc, str(out / "report.json"), "report"))
     console.say(summary)
     console.say(_report_summary(report, out / "report.json"))
     console.say(f"  singularity-aware path inside the bundle: min singular value along the path "

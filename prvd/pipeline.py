@@ -21,6 +21,7 @@ from .learn.pipeline import effector_from_demo, learn, orientation_error
 from .learn.plots import plot_bundles, plot_speed_profile
 from .program.from_path import program_from_path
 from .program.writer import save_program
+from .schema import dumps
 
 TRACK_SOURCES = ("truth", "vision")
 
@@ -126,7 +127,7 @@ def learn_to_folder(
         save_program(program, tmp / "program.prvd")
         learned.path.save(tmp / "path.npz")
         learned.bundle.save(tmp / "bundle.npz")
-        (tmp / "segments.json").write_text(json.dumps(learned.segmentation.to_json(), indent=2) + "\n")
+        (tmp / "segments.json").write_text(dumps(learned.segmentation.to_json(), str(out / "segments.json")))
         summary = {
             "demos": [str(d) for d in dirs],
             "tracks": tracks,
@@ -141,7 +142,7 @@ def learn_to_folder(
             "wall_time_s": time.perf_counter() - start,
             "generator": f"prvd {__version__}",
         }
-        (tmp / "learn.json").write_text(json.dumps(summary, indent=2) + "\n")
+        (tmp / "learn.json").write_text(dumps(summary, str(out / "learn.json"), "learn"))
         plot_bundles(learned, tmp / "bundle.png")
         plot_speed_profile(learned, tmp / "speed.png")
         if out.exists():

@@ -21,7 +21,6 @@ Success is the task's own criterion, judged by its monitor
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -31,14 +30,21 @@ import numpy as np
 
 from .. import __version__
 from ..program import GripperMotion, JointMotion, LinearMotion, Program, Wait, resolve_motions
+from ..schema import dumps
 from ..world import TaskLayout, get_task
 from ..world.workcell import TABLETOP_GEOM, VIEW_CAMERA
 from .arm import FINGER_JOINTS
-from .errors import RobotError
+from .errors import RobotError, UnreachablePose
 from .planner import Chunk, Planner, tool_rotation
 from .workcell import build_scene
 
 GRIPPER_TIME = 1.5  # [s] longest the arm holds still while the gripper acts
+# [s] longest execution simulated: the timed path is held at the 2 ms physics step (900 000
+# samples, ~90 MB, for 30 min) and stepped in physics at a real-time factor of about 12 (a
+# 197 s program took 10 s of CPU), so 30 min cost some 2.5 CPU minutes; a program whose
+# SPEEDs and DELAYs add up to more (SPEED 0.0001 along a metre is 10 000 s) is refused before
+# planning.
+MAX_EXECUTION_TIME = 1800.0
 GRIPPER_SETTLED = 1e-3  # [m/s] finger speed below which the gripper has settled (for 50 ms)
 SINGULAR_THRESHOLD = 0.02  # smallest Jacobian singular value counted as near-singular
 
@@ -80,8 +86,99 @@ class ExecutionReport:
     def to_json(self) -> dict:
         return asdict(self)
 
-    def save(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.to_json(), indent=2) + "\n")
+    def save(self, path: str | Path, where: str | Path | None = None) -> None:
+        """Writes ``report.json``, checked against ``prvd/schemas/report.schema.json`` first.
+
+        Args:
+            path: The file to write.
+            where: The name to give in messages (the final name, when ``path`` is a temporary
+                file); ``path`` by default.
+
+        Raises:
+            ContractError: A score is NaN or infinite, or the report breaks its schema; nothing
+                is written.
+        """
+        text = dumps(self.to_json(), str(where if where is not None else path), "report")
+        Path(path).write_text(text, encoding="utf-8")
+
+
+def _plan(planner: Planner, chunks: list[Chunk], motions, k: int, q: np.ndarray, pose, gripper: float,
+          stroke: float):
+    """Plans motion ``k`` (with a CURVE's chords, the straight motions up to a stop) into ``chunks``.
+
+    Returns:
+        The joints [rad], the (position [m], tool rotation) pose and the gripper gap [m]
+        after it, and the index of the next motion.
+    """
+    m = motions[k]
+    if isinstance(m, JointMotion):
+        q1 = planner.ik(q, np.array(m.target.position), tool_rotation(m.target), m.command)
+        chunks.append(planner.joint_move(q, q1, gripper, m.command))
+        q, pose = q1, (np.array(m.target.position), tool_rotation(m.target))
+        return q, pose, gripper, k + 1
+    elif isinstance(m, LinearMotion):
+        group = [m]
+        while group[-1].via and k + len(group) < len(motions):
+            group.append(motions[k + len(group)])
+        chunk, q = planner.linear(q, pose, group, gripper)
+        chunks.append(chunk)
+        pose = (np.array(group[-1].target.position), tool_rotation(group[-1].target))
+        return q, pose, gripper, k + len(group)
+    elif isinstance(m, GripperMotion):
+        gripper = 0.0 if m.close else float(np.clip(m.aperture, 0.0, stroke))
+        chunks.append(planner.hold(q, GRIPPER_TIME, gripper, m.command, "CLOSE" if m.close else "OPEN"))
+        return q, pose, gripper, k + 1
+    elif isinstance(m, Wait):
+        chunks.append(planner.hold(q, m.duration, gripper, m.command, "DELAY"))
+        return q, pose, gripper, k + 1
+    else:  # pragma: no cover
+        raise RobotError(f"unknown motion {m!r}")
+
+
+def _as_written(exc: UnreachablePose, program: Program, motion, robot: str, where: str) -> UnreachablePose:
+    """``exc`` told in the program's terms: the pose as its text writes it (the command's
+    target; for a CURVE its end pose), the program's ``file:line`` and the arm's name."""
+    k = motion.command
+    command = program.commands[k]
+    target = getattr(command, "pose", None) or motion.target  # ROTATE: the turn in place, resolved
+    line = program.lines[k] if program.lines else None
+    source = str(program.source) if program.source is not None and line is not None else where
+    reason = exc.reason if line is not None else f"{exc.reason} (command {k + 1}, {command.keyword})"
+    if getattr(motion, "via", False):
+        reason += f", on the way along the {command.keyword}"
+    return UnreachablePose((target.position, np.degrees(target.rpy)), reason, robot=robot, where=source,
+                           line=line)
+
+
+def _check_duration(program: Program, motions, where: str) -> None:
+    """Refuses a program whose SPEEDs and DELAYs alone last longer than ``MAX_EXECUTION_TIME``.
+
+    The bound is from below: a straight motion lasts at least its length over its SPEED, a
+    gripper command up to ``GRIPPER_TIME``, a DELAY its time (joint motions are left out).
+
+    Raises:
+        RobotError: The bound exceeds ``MAX_EXECUTION_TIME`` [s]; the message names the
+            command where it does.
+    """
+    total = 0.0
+    previous = None
+    for m in motions:
+        if isinstance(m, LinearMotion) and previous is not None:
+            total += float(np.linalg.norm(np.subtract(m.target.position, previous))) / m.speed
+        elif isinstance(m, Wait):
+            total += m.duration
+        elif isinstance(m, GripperMotion):
+            total += GRIPPER_TIME
+        if isinstance(m, (JointMotion, LinearMotion)):
+            previous = m.target.position
+        if total > MAX_EXECUTION_TIME:
+            k = m.command
+            at = (f"{program.source}:{program.lines[k]}" if program.lines and program.source is not None
+                  else f"{where} {program.location(k)}")
+            raise RobotError(f"{at}: the program runs at least {total:.0f} s up to this "
+                             f"{program.commands[k].keyword} at its SPEEDs and DELAYs, longer than the "
+                             f"{MAX_EXECUTION_TIME:.0f} s an execution simulates; raise the SPEED or "
+                             "shorten the DELAYs")
 
 
 def _polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
@@ -155,14 +252,17 @@ def execute_program(
         video_fps: Frame rate of the video in [Hz].
 
     Raises:
-        UnreachablePose: A pose of the program is out of reach.
-        RobotError: Planning failed.
+        UnreachablePose: A pose of the program is out of reach; the message gives the pose as
+            the program writes it (x y z [m], roll pitch yaw [deg]), its ``file:line`` and the arm.
+        RobotError: Planning failed, or the program would run longer than
+            ``MAX_EXECUTION_TIME`` at its speeds.
     """
     model, data, arm, layout, base = build_scene(robot, task, base, (640, 480) if video else (320, 240),
                                                  layout=layout)
     dt = float(model.opt.timestep)
     planner = Planner(robot, base, dt, where)
     motions = resolve_motions(program, chord_tolerance=0.001)
+    _check_duration(program, motions, where)
     stroke = arm.spec.gripper_stroke
     q = np.array(arm.spec.home)
     gripper = stroke
@@ -171,28 +271,10 @@ def execute_program(
     k = 0
     while k < len(motions):
         m = motions[k]
-        if isinstance(m, JointMotion):
-            q1 = planner.ik(q, np.array(m.target.position), tool_rotation(m.target), m.command)
-            chunks.append(planner.joint_move(q, q1, gripper, m.command))
-            q, pose = q1, (np.array(m.target.position), tool_rotation(m.target))
-            k += 1
-        elif isinstance(m, LinearMotion):
-            group = [m]
-            while group[-1].via and k + len(group) < len(motions):
-                group.append(motions[k + len(group)])
-            chunk, q = planner.linear(q, pose, group, gripper)
-            chunks.append(chunk)
-            pose = (np.array(group[-1].target.position), tool_rotation(group[-1].target))
-            k += len(group)
-        elif isinstance(m, GripperMotion):
-            gripper = 0.0 if m.close else float(np.clip(m.aperture, 0.0, stroke))
-            chunks.append(planner.hold(q, GRIPPER_TIME, gripper, m.command, "CLOSE" if m.close else "OPEN"))
-            k += 1
-        elif isinstance(m, Wait):
-            chunks.append(planner.hold(q, m.duration, gripper, m.command, "DELAY"))
-            k += 1
-        else:  # pragma: no cover
-            raise RobotError(f"unknown motion {m!r}")
+        try:
+            q, pose, gripper, k = _plan(planner, chunks, motions, k, q, pose, gripper, stroke)
+        except UnreachablePose as exc:
+            raise _as_written(exc, program, m, robot, where) from None
 
     # Physics.
     rng = np.random.default_rng(seed)
