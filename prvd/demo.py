@@ -14,11 +14,17 @@ streams, a video's as they stream (a count other than ``frames`` is an error whe
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+try:  # Intel ISA-L's inflate, bit-exact with zlib's and 2-3x faster: PNG decoding is mostly inflate
+    from isal import isal_zlib as _inflate
+except ImportError:  # pragma: no cover - without it OpenCV decodes every PNG
+    _inflate = None
 
 from .errors import DatasetError, UnknownNameError
 from .markers import MarkerSet, load_markers
@@ -56,6 +62,68 @@ def write_json(path: Path, doc: dict) -> None:
         ContractError: ``doc`` holds NaN or Infinity, or a ``meta.json`` breaks its schema.
     """
     _write_json(path, doc, "meta" if Path(path).name == "meta.json" else None)
+
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _decode_rgb8(data: bytes) -> np.ndarray | None:
+    """An 8-bit RGB, non-interlaced PNG whose rows are filtered with None or Sub (what prvd's
+    generator writes), decoded with ISA-L's inflate and the Sub filter undone by a running sum
+    a row; None for any other PNG, which OpenCV decodes. Cost for a 640x480 frame: ~2.8 ms
+    for a noisy one (0.9 MB inflated), against ~6.6 ms through OpenCV's libpng and zlib."""
+    if _inflate is None or not data.startswith(_PNG_SIGNATURE) or data[12:16] != b"IHDR":
+        return None
+    width, height, depth, colour, _, _, interlace = struct.unpack(">IIBBBBB", data[16:29])
+    if depth != 8 or colour != 2 or interlace != 0:
+        return None
+    chunks, pos = [], 8
+    while pos + 8 <= len(data):
+        length, kind = struct.unpack(">I4s", data[pos : pos + 8])
+        if kind == b"IDAT":
+            chunks.append(data[pos + 8 : pos + 8 + length])
+        elif kind == b"IEND":
+            break
+        pos += 12 + length
+    try:
+        raw = _inflate.decompress(b"".join(chunks))
+    except _inflate.error:
+        return None
+    stride = 3 * width + 1
+    if len(raw) != stride * height:
+        return None
+    rows = np.frombuffer(raw, np.uint8).reshape(height, stride)
+    filters = rows[:, 0]
+    if filters.max() > 1:
+        return None  # Up, Average or Paeth rows: OpenCV's decoder
+    pixels = rows[:, 1:].reshape(height, width, 3)
+    if not filters.any():
+        return pixels.copy()
+    # Sub: each byte adds the byte one pixel to its left, modulo 256 (PNG spec, sec. 9.2).
+    out = np.cumsum(pixels, axis=1, dtype=np.uint8)
+    plain = filters == 0
+    if plain.any():
+        out[plain] = pixels[plain]
+    return out
+
+
+def read_png_rgb(path: Path) -> np.ndarray:
+    """The RGB image (H, W, 3) uint8 of a PNG file, bit-exact with OpenCV's decoding.
+
+    Raises:
+        DatasetError: The file is missing or no image OpenCV can read.
+    """
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise DatasetError(f"{path}: unreadable image ({exc.strerror})") from exc
+    rgb = _decode_rgb8(data)
+    if rgb is not None:
+        return rgb
+    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise DatasetError(f"{path}: unreadable image")
+    return bgr[:, :, ::-1]
 
 
 class DemoReader:
@@ -114,10 +182,7 @@ class DemoReader:
             if len(files) != self.n_frames:
                 self._frame_count_error(camera, len(files))
             for f in files:
-                bgr = cv2.imread(str(f), cv2.IMREAD_COLOR)
-                if bgr is None:
-                    raise DatasetError(f"{f}: unreadable image")
-                yield bgr[:, :, ::-1]
+                yield read_png_rgb(f)
             return
         cap = cv2.VideoCapture(str(source))
         if not cap.isOpened():
