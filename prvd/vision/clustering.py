@@ -67,6 +67,7 @@ HOS_BIN_LEVELS = 4
 # Colours binned to at most this many bits a channel are merged through a histogram of every
 # bin (2^18 of them for 6 bits) instead of a sort: 2 ms against 18 ms for a 640x480 frame.
 _TABLE_BITS = 6
+_TABLE_MIN_PIXELS = 1 << 16  # fewer pixels sort faster than a histogram of 2^18 bins is cleared
 
 # Pixels are classified in blocks of this many rows, so temporaries stay in cache.
 _CHUNK = 1 << 15
@@ -196,8 +197,8 @@ def _distinct_colours(X: np.ndarray, bin_levels: int = 1) -> tuple[np.ndarray, n
     q = X.astype(np.int32) >> shift
     bits = 8 - shift
     code = (q[:, 0] << (2 * bits)) | (q[:, 1] << bits) | q[:, 2]
-    if bits <= _TABLE_BITS:
-        # Few bins: a histogram over all of them and a lookup, no sort.
+    if bits <= _TABLE_BITS and n >= _TABLE_MIN_PIXELS:
+        # Many pixels in few bins: a histogram over all the bins and a lookup, no sort.
         histogram = np.bincount(code, minlength=1 << (3 * bits))
         codes = np.flatnonzero(histogram)
         counts = histogram[codes].astype(float)
