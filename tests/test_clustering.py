@@ -350,13 +350,13 @@ def test_hos_cycle_jump_gives_the_partition_of_every_step():
     np.testing.assert_array_equal(jumped.hermite_coefficients_, stepped.hermite_coefficients_)
 
 
-@pytest.mark.parametrize("bin_levels", [1, 4])
-def test_distinct_colours_match_numpy_unique(bin_levels):
-    """The histogram (4-level bins) and sort (exact colours) paths both give np.unique's bins,
-    counts and inverse, and each bin's mean colour."""
+@pytest.mark.parametrize(("bin_levels", "n"), [(1, 5000), (4, 5000), (4, 70000)])
+def test_distinct_colours_match_numpy_unique(bin_levels, n):
+    """The histogram (4-level bins, a frame's worth of pixels) and sort paths both give
+    np.unique's bins, counts and inverse, and each bin's mean colour."""
     from prvd.vision.clustering import _distinct_colours
 
-    X = np.random.default_rng(1).integers(0, 256, (5000, 3)).astype(float)
+    X = np.random.default_rng(1).integers(0, 256, (n, 3)).astype(float)
     colours, counts, inverse = _distinct_colours(X, bin_levels)
     q = X.astype(int) // bin_levels
     codes, ref_inverse, ref_counts = np.unique(q[:, 0] * 65536 + q[:, 1] * 256 + q[:, 2],
