@@ -214,7 +214,7 @@ def _compare_arguments(cmp_: argparse.ArgumentParser) -> None:
     cmp_.add_argument("--methods", default="hos,mahalanobis,euclidean,sklearn-gmm",
                       help="comma-separated methods (default: all three and sklearn-gmm)")
     cmp_.add_argument("--frames", type=FRAMES, default=6,
-                      help=FRAMES.help("frames per demo, at most the demo's own", 6))
+                      help=FRAMES.help("frames per demo, spread evenly (all of a shorter demo's)", 6))
     cmp_.add_argument("--out", default=".", help="folder for clustering_<condition>.csv and .png, one pair "
                       "per condition of the demos (their meta.json's conditions; clean when none)")
 
@@ -284,13 +284,17 @@ def _learn_arguments(lrn: argparse.ArgumentParser) -> None:
     lrn.add_argument("--lam", type=LAM, default=None,
                      help=LAM.help("smoothing parameter of eq. 1 for the position, in m^2", "by GCV"))
     lrn.add_argument("--overwrite", action="store_true", help="replace the results in a non-empty --out")
+    lrn.add_argument("--mixed-tasks", action="store_true",
+                     help="learn one path from demos of different tasks (their meta.json's task); "
+                     "refused without this flag")
 
 
 def _learn(args: argparse.Namespace, console: Console) -> int:
     from .pipeline import learn_to_folder
 
     summary, _ = learn_to_folder(args.demos, args.out, tracks=args.tracks, tolerance=args.tolerance,
-                                 lam=args.lam, overwrite=args.overwrite, progress=not console.quiet)
+                                 lam=args.lam, overwrite=args.overwrite, progress=not console.quiet,
+                                 mixed_tasks=args.mixed_tasks)
     console.say(summary)
     return 0
 

@@ -15,11 +15,11 @@ import numpy as np
 
 from . import __version__
 from .demo import DemoReader, demo_dirs
-from .errors import OutputExistsError, UnknownNameError
+from .errors import DatasetError, OutputExistsError, UnknownNameError
 from .learn.effector import EffectorTrajectory
 from .learn.pipeline import effector_from_demo, learn, orientation_error
 from .learn.plots import plot_bundles, plot_speed_profile
-from .program.from_path import program_from_path
+from .program.from_path import check_tolerance, program_from_path
 from .program.writer import save_program
 from .schema import dumps
 
@@ -87,6 +87,7 @@ def learn_to_folder(
     lam: float | None = None,
     overwrite: bool = False,
     progress: bool = False,
+    mixed_tasks: bool = False,
 ) -> tuple[str, object]:
     """Learns from a demo set and writes the results into ``out``; returns a summary and the
     :class:`prvd.learn.pipeline.Learned` result.
@@ -96,9 +97,27 @@ def learn_to_folder(
     gripper events, labelled segments), ``learn.json`` (inputs, λ, the program's deviation
     from the path), ``bundle.png`` and ``speed.png``; with vision tracks, ``tracks/``.
     Everything is written to a hidden folder next to ``out`` and moved in when complete.
+
+    Args:
+        demos: A demo set (folder of demo dirs) or one demo dir.
+        out: The folder to write into.
+        tracks: ``"truth"`` (truth.npz) or ``"vision"`` (tracks.npz, tracked now if missing).
+        tolerance: Largest path deviation of a MOVES or CURVE in [m], in [1e-5, 0.1].
+        lam: Smoothing parameter of eq. 1 for the position; by GCV when None.
+        overwrite: Replace the results of a non-empty ``out``.
+        progress: Show a progress bar.
+        mixed_tasks: Learn from demos of different tasks (their meta.json's ``task``) as one;
+            refused otherwise, since one path through two tasks' motions is neither's.
+
+    Raises:
+        ProgramValueError: ``tolerance`` out of its range (before any work).
+        DatasetError: The demos show more than one task and ``mixed_tasks`` is False.
     """
     out = Path(out)
     dirs = demo_dirs(demos)
+    check_tolerance(tolerance)
+    if not mixed_tasks:
+        _check_one_task(dirs)
     if out.exists() and any(out.iterdir()) and not overwrite:
         raise OutputExistsError(f"{out} is not empty; pass --overwrite to replace its results")
     start = time.perf_counter()
@@ -162,6 +181,23 @@ def learn_to_folder(
         raise
     text = learned_summary(out, report, dirs, tracks, learned, tolerance, summary["wall_time_s"])
     return text + "\n" + _unusable_text(unusable), learned
+
+
+def _check_one_task(dirs: Sequence[Path]) -> None:
+    """Refuses demos of more than one task, naming the demos of each.
+
+    Raises:
+        DatasetError: The demos' meta.json give different tasks.
+    """
+    by_task: dict[str, list[str]] = {}
+    for d in dirs:
+        task = DemoReader(d).meta.get("task")
+        by_task.setdefault(str(task), []).append(Path(d).name)
+    if len(by_task) > 1:
+        listing = "; ".join(f"{task}: {', '.join(names)}" for task, names in sorted(by_task.items()))
+        raise DatasetError(f"the demos show {len(by_task)} tasks ({listing}); one learned path through "
+                           "different tasks is neither's: learn from the demos of one task, or pass "
+                           "--mixed-tasks to merge them anyway")
 
 
 def _unusable_frames(dirs: Sequence[Path], source: str, tracks_dir: Path) -> dict:

@@ -34,8 +34,9 @@ from scipy.spatial.transform import Rotation, Slerp
 from ..demo import DemoReader
 from ..errors import PrvdError
 from ..markers import Grip
+from ..schema import check_arrays, read_npz
 from ..tracks import Tracks
-from .align import Alignment, align_demonstrations
+from .align import Alignment, LearnError, align_demonstrations
 from .bundle import TrajectoryBundle
 from .effector import EffectorTrajectory, chordal_mean, effector_from_tracks, effector_from_truth
 from .segment import Segmentation, segment_path
@@ -61,8 +62,32 @@ class LearnedPath:
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedPath:
-        with np.load(path) as npz:
-            return cls(npz["time"], npz["position"], npz["quat"], npz["aperture"])
+        """Reads a ``path.npz`` that ``prvd learn`` wrote.
+
+        Raises:
+            LearnError: The file is missing, no npz, another prvd file (a ``tracks.npz``, a
+                ``bundle.npz``), or holds arrays of the wrong shape or non-finite values.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise LearnError(f"{path}: no such learned path (a path.npz that prvd learn writes)")
+        arrays = read_npz(path, LearnError)
+        if "time" not in arrays or "position" not in arrays or "quat" not in arrays:
+            if {"status", "marker_names"} & set(arrays):
+                raise LearnError(f"{path}: a tracks file (marker tracks), not a learned path; give the "
+                                 "path.npz that prvd learn writes beside program.prvd")
+        check_arrays(arrays, _PATH_ARRAYS, f"{path} (a learned path)", LearnError)
+        for key in _PATH_ARRAYS:
+            if not np.all(np.isfinite(arrays[key])):
+                raise LearnError(f"{path}: {key}: holds NaN or Infinity; a learned path is finite")
+        if arrays["time"].size < 1 or np.any(np.diff(arrays["time"]) <= 0):
+            raise LearnError(f"{path}: time: expected at least one sample at increasing times in [s]")
+        return cls(arrays["time"], arrays["position"], arrays["quat"], arrays["aperture"])
+
+
+# The arrays of path.npz: (shape, kind), S samples (prvd.schema.check_arrays).
+_PATH_ARRAYS = {"time": (("S",), "number"), "position": (("S", 3), "number"), "quat": (("S", 4), "number"),
+                "aperture": (("S",), "number")}
 
 
 @dataclass

@@ -181,6 +181,20 @@ def task_end(segmentation: Segmentation) -> float:
     return last.t1 + float(np.median(np.diff(segmentation.time)))
 
 
+def check_tolerance(tolerance: float) -> None:
+    """Refuses a path tolerance outside [``MIN_TOLERANCE``, ``MAX_TOLERANCE``] = [1e-5, 0.1] m.
+
+    Raises:
+        ProgramValueError: ``tolerance`` is not a number in that range (NaN included).
+    """
+    if isinstance(tolerance, bool) or not (isinstance(tolerance, (int, float))
+                                           and MIN_TOLERANCE <= tolerance <= MAX_TOLERANCE):
+        raise ProgramValueError(
+            f"tolerance {tolerance!r} m is outside [{format_number(MIN_TOLERANCE)}, "
+            f"{format_number(MAX_TOLERANCE)}] m: no finer than the 0.01 mm a program's positions are "
+            "written to, no coarser than 0.1 m, which would cut across the whole path")
+
+
 def program_from_path(
     path: LearnedPath,
     segmentation: Segmentation,
@@ -209,11 +223,7 @@ def program_from_path(
     Raises:
         ProgramValueError: ``tolerance`` is not a number within its range (NaN included).
     """
-    if not (isinstance(tolerance, (int, float)) and MIN_TOLERANCE <= tolerance <= MAX_TOLERANCE):
-        raise ProgramValueError(
-            f"tolerance {tolerance!r} m is outside [{format_number(MIN_TOLERANCE)}, "
-            f"{format_number(MAX_TOLERANCE)}] m: no finer than the 0.01 mm a program's positions are "
-            "written to, no coarser than 0.1 m, which would cut across the whole path")
+    check_tolerance(tolerance)
     pos, quat = path.position, path.quat
     segments = segmentation.segments
     end = task_end(segmentation)

@@ -52,6 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from ..demo import DemoReader
+from ..errors import DatasetError, PrvdError
 from .blobs import find_blobs
 from .clustering import CLUSTERING_METHODS, make_clusterer
 from .colour_model import MarkerColourModel
@@ -206,7 +207,17 @@ def compare_clustering(
     Returns:
         The scores, and the material of a Fig. 4-like figure (first frame and each
         method's label image).
+
+    Raises:
+        PrvdError: ``frames_per_demo`` is not an integer >= 1, or no demo dirs are given.
+        DatasetError: A demo's views are empty, or hold fewer frames than its meta.json says.
     """
+    if isinstance(frames_per_demo, bool) or not isinstance(frames_per_demo, (int, np.integer)) \
+            or frames_per_demo < 1:
+        raise PrvdError(f"frames_per_demo must be an integer >= 1 (frames scored per demo), "
+                        f"got {frames_per_demo!r}")
+    if not demo_dirs:
+        raise PrvdError("compare_clustering needs at least one demo dir")
     from threadpoolctl import threadpool_limits  # comes with scikit-learn
 
     # Every method on one core, so that the times compare (and two BLAS threads per process
@@ -224,11 +235,7 @@ def _compare_clustering(demo_dirs, methods, frames_per_demo, seed, on_demo) -> t
         cams = demo.cameras[:2]
         n = demo.n_frames
         wanted = set(np.linspace(0, n - 1, frames_per_demo).round().astype(int).tolist())
-        streams = [demo.frames(c) for c in cams]
-        frames_by_k: dict[int, list[np.ndarray]] = {}
-        for k, views in enumerate(zip(*streams)):
-            if k == 0 or k in wanted:
-                frames_by_k[k] = list(views)
+        frames_by_k = _read_frames(demo, cams, wanted | {0})
         M = len(demo.markers)
         models = {}
         for method in methods:
@@ -279,6 +286,30 @@ def _compare_clustering(demo_dirs, methods, frames_per_demo, seed, on_demo) -> t
             scores.append(MethodScore(method, name, float(precision), float(recall), float(f1),
                                       float(iou), cerr_value, 1e3 * float(np.mean(times[method]))))
     return scores, figure
+
+
+def _read_frames(demo: DemoReader, cams: Sequence[str], wanted: set[int]) -> dict[int, list[np.ndarray]]:
+    """Frames ``wanted`` of each view, after checking that every view holds the demo's frames.
+
+    Raises:
+        DatasetError: A view is empty or ends before the frames that meta.json counts.
+    """
+    if demo.n_frames < 1:
+        raise DatasetError(f"{demo.path / 'meta.json'}: frames: {demo.n_frames}; a demo to score has "
+                           "at least one frame")
+    frames: dict[int, list[np.ndarray]] = {k: [] for k in wanted}
+    for cam in cams:
+        count = 0
+        for k, image in enumerate(demo.frames(cam)):
+            if k in frames:
+                frames[k].append(image)
+            count = k + 1
+        if count < demo.n_frames:
+            source = demo.view_source(cam)
+            what = "holds no frames" if count == 0 else f"holds {count} frames"
+            raise DatasetError(f"{source}: {what}, but {demo.path / 'meta.json'} counts {demo.n_frames}; "
+                               "each view needs every frame of the demo (regenerate or re-record it)")
+    return frames
 
 
 def demo_condition(demo_dir: str | Path) -> str:
