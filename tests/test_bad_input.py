@@ -63,3 +63,323 @@ def test_mp4_views_stream_with_every_frame(tmp_path):
     frames = list(reader.frames("right"))
     assert len(frames) == reader.n_frames
     assert frames[0].shape == (RIG.height, RIG.width, 3) and np.mean(frames[0]) > 20
+
+
+# --- Contract files (prvd/schemas/): each bad file exits 2 naming the file and the field,
+# and leaves no output behind.
+
+def _demo_copy(source, tmp_path):
+    import shutil
+
+    d = tmp_path / "demo"
+    shutil.copytree(source, d)
+    return d
+
+
+@pytest.fixture(scope="module")
+def small_demo(tmp_path_factory):
+    """One pick_place demo at 64x48 and 5 Hz, and a tracks.npz made from its truth."""
+    from prvd.tracks import Tracks
+
+    d = generate_demo("pick_place", 0, tmp_path_factory.mktemp("contract") / "d", rig=RIG, fps=5.0)
+    truth = DemoReader(d).truth()
+    F, M = truth["markers"].shape[:2]
+    Tracks(time=truth["time"], marker_names=truth["marker_names"], position=truth["markers"],
+           status=np.zeros((F, M), np.uint8),
+           covariance=np.broadcast_to(1e-6 * np.eye(3), (F, M, 3, 3)).copy()).save(d / "tracks.npz",
+            csv=False)
+    return d
+
+
+def _json_edit(edit):
+    """A mutation of a JSON file: ``edit(doc)`` changes the document in place or returns a new one."""
+    import json
+
+    def apply(path):
+        doc = json.loads(path.read_text())
+        new = edit(doc)
+        path.write_text(json.dumps(doc if new is None else new))
+    return apply
+
+
+def _bytes_edit(edit):
+    return lambda path: path.write_bytes(edit(path.read_bytes()))
+
+
+def _set(*keys_value):
+    """Sets the field at ``keys`` to ``value``."""
+    *keys, value = keys_value
+
+    def edit(doc):
+        target = doc
+        for k in keys[:-1]:
+            target = target[k]
+        target[keys[-1]] = value
+    return _json_edit(edit)
+
+
+def _delete(*keys):
+    """Removes the field (or list entry) at ``keys``."""
+    def edit(doc):
+        target = doc
+        for k in keys[:-1]:
+            target = target[k]
+        del target[keys[-1]]
+    return _json_edit(edit)
+
+
+@_json_edit
+def _same_place(doc):
+    doc["cameras"][1] = dict(doc["cameras"][0], name="right")
+
+
+@_json_edit
+def _not_rotation(doc):
+    doc["cameras"][0]["R"] = [[0.5 * v for v in row] for row in doc["cameras"][0]["R"]]
+
+
+NOT_UTF8 = _bytes_edit(lambda b: b.replace(b'"format"', b'"form\xe9t"', 1))
+NAN = _bytes_edit(lambda b: b.replace(b"5.0", b"NaN", 1).replace(b"0.0,", b"NaN,", 1))
+
+# (case, file, mutation, expected after "<file>: ")
+JSON_CASES = [
+    ("rig-cameras-ints", "rig.json", _set("cameras", [1, 2]), r"cameras\[0\]: 1 is not an object; expected"),
+    ("rig-camera-null", "rig.json", _set("cameras", 1, None), r"cameras\[1\]: null is not an object"),
+    ("rig-cameras-object", "rig.json", _set("cameras", {"left": 1}), r"cameras: .* is not a list"),
+    ("rig-one-camera", "rig.json", _delete("cameras", 1),
+     r"cameras: has 1 entries, at least 2 needed"),
+    ("rig-focal-1e-9", "rig.json", _set("cameras", 0, "K", 0, 0, 1e-9),
+     r"cameras\[0\]\.K\[0\]\[0\]: 1e-09 is below 1; expected a focal length"),
+    ("rig-fy-negative", "rig.json", _set("cameras", 1, "K", 1, 1, -500.0),
+     r"cameras\[1\]\.K\[1\]\[1\]: -500.0 is below 1"),
+    ("rig-same-place", "rig.json", _same_place, r"cameras: the stereo pair 'left' and 'right' .* 0 mm apart"),
+    ("rig-width-320.9", "rig.json", _set("cameras", 0, "width", 320.9),
+     r"cameras\[0\]\.width: 320.9 is not an integer"),
+    ("rig-width-string", "rig.json", _set("cameras", 0, "width", "64"),
+     r"cameras\[0\]\.width: \"64\" is not an integer"),
+    ("rig-height-0", "rig.json", _set("cameras", 1, "height", 0), r"cameras\[1\]\.height: 0 is below 1"),
+    ("rig-K-last-row", "rig.json", _set("cameras", 0, "K", 2, [0.0, 0.001, 1.0]),
+     r"cameras\[0\]\.K\[2\]: \[0.0, 0.001, 1.0\] is not \[0, 0, 1\]"),
+    ("rig-K-2x3", "rig.json", _delete("cameras", 0, "K", 2),
+     r"cameras\[0\]\.K: has 2 entries, at least 3 needed"),
+    ("rig-dist-4", "rig.json", _set("cameras", 0, "dist", [0.0, 0.0, 0.0, 0.0]),
+     r"cameras\[0\]\.dist: has 4 entries"),
+    ("rig-R-scaled", "rig.json", _not_rotation, r"cameras\[0\]: .*R is not a rotation matrix"),
+    ("rig-t-string", "rig.json", _set("cameras", 1, "t", 2, "x"),
+     r"cameras\[1\]\.t\[2\]: \"x\" is not a number"),
+    ("rig-no-dist", "rig.json", _delete("cameras", 0, "dist"), r"cameras\[0\]: lacks 'dist'"),
+    ("rig-format", "rig.json", _set("format", "prvd-rig/2"), r"format: \"prvd-rig/2\" is not \"prvd-rig/1\""),
+    ("rig-list", "rig.json", _json_edit(lambda d: [d]), r"top level: .* is not an object"),
+    ("rig-not-utf8", "rig.json", NOT_UTF8, r"byte \d+ \(0xe9\) is not UTF-8"),
+    ("rig-nan", "rig.json", NAN, r"not valid JSON \(NaN is not JSON"),
+    ("rig-1e999", "rig.json", _bytes_edit(lambda b: b.replace(b"0.0,", b"1e999,", 1)),
+     r"not valid JSON \(the number 1e999 overflows"),
+    ("rig-truncated", "rig.json", _bytes_edit(lambda b: b[: len(b) // 2]), r"not valid JSON"),
+    ("meta-list", "meta.json", _json_edit(lambda d: [d]), r"top level: \[.* is not an object"),
+    ("meta-string", "meta.json", _json_edit(lambda d: "prvd-demo/1"),
+     r"top level: \"prvd-demo/1\" is not an object"),
+    ("meta-cameras-2", "meta.json", _set("cameras", 2), r"cameras: 2 is not a list"),
+    ("meta-cameras-one", "meta.json", _set("cameras", ["left"]), r"cameras: has 1 entries, at least 2"),
+    ("meta-cameras-unknown", "meta.json", _set("cameras", ["left", "centre"]),
+     r"cameras\[1\]: 'centre' is not a camera of rig.json; expected one of left, right"),
+    ("meta-frames-string", "meta.json", _set("frames", "33"), r"frames: \"33\" is not an integer"),
+    ("meta-frames-null", "meta.json", _set("frames", None), r"frames: null is not an integer"),
+    ("meta-frames-missing", "meta.json", _delete("frames"), r"top level: lacks 'frames'"),
+    ("meta-frames-0", "meta.json", _set("frames", 0), r"frames: 0 is below 1"),
+    ("meta-frames-2.5", "meta.json", _set("frames", 2.5), r"frames: 2.5 is not an integer"),
+    ("meta-fps-string", "meta.json", _set("fps", "30"), r"fps: \"30\" is not a number"),
+    ("meta-fps-null", "meta.json", _set("fps", None), r"fps: null is not a number"),
+    ("meta-fps-missing", "meta.json", _delete("fps"), r"top level: lacks 'fps'"),
+    ("meta-fps-0", "meta.json", _set("fps", 0), r"fps: 0 is not above 0"),
+    ("meta-fps--30", "meta.json", _set("fps", -30), r"fps: -30 is not above 0"),
+    ("meta-fps-true", "meta.json", _set("fps", True), r"fps: true is not a number"),
+    ("meta-fps-1e6", "meta.json", _set("fps", 1e6), r"fps: 1000000.0 is above 10000"),
+    ("meta-format", "meta.json", _set("format", "prvd-demo/0"),
+     r"format: \"prvd-demo/0\" is not \"prvd-demo/1\""),
+    ("meta-not-utf8", "meta.json", NOT_UTF8, r"byte \d+ \(0xe9\) is not UTF-8"),
+    ("meta-nan", "meta.json", NAN, r"not valid JSON \(NaN is not JSON"),
+    ("markers-5", "markers.json", _set("markers", 5), r"markers: 5 is not a list"),
+    ("markers-empty", "markers.json", _set("markers", []), r"markers: has 0 entries, at least 1"),
+    ("markers-entry-string", "markers.json", _set("markers", 0, "thumb"),
+     r"markers\[0\]: \"thumb\" is not an object"),
+    ("markers-rgb-300", "markers.json", _set("markers", 2, "rgb", [10, 20, 300]),
+     r"markers\[2\]\.rgb\[2\]: 300 is above 255"),
+    ("markers-rgb-two", "markers.json", _set("markers", 1, "rgb", [10, 20]),
+     r"markers\[1\]\.rgb: has 2 entries"),
+    ("markers-radius-negative", "markers.json", _set("markers", 0, "radius", -0.01),
+     r"markers\[0\]\.radius: -0.01 is not above 0"),
+    ("markers-no-name", "markers.json", _delete("markers", 3, "name"), r"markers\[3\]: lacks 'name'"),
+    ("markers-same-names", "markers.json", _set("markers", 1, "name", "thumb"),
+     r"markers: names must be unique"),
+    ("markers-grip-unknown", "markers.json", _set("grip", "markers", ["thumb", "pinky"]),
+     r"grip\.markers: must be two distinct markers of"),
+    ("markers-grip-standoff", "markers.json", _set("grip", "standoff", "4 cm"),
+     r"grip\.standoff: \"4 cm\" is not a number"),
+    ("markers-not-utf8", "markers.json", NOT_UTF8, r"byte \d+ \(0xe9\) is not UTF-8"),
+]
+
+
+@pytest.mark.parametrize("case, name, mutate, expected", JSON_CASES, ids=[c[0] for c in JSON_CASES])
+def test_bad_contract_json_exits_2_naming_file_and_field(small_demo, tmp_path, capsys, case, name, mutate,
+                                                         expected):
+    import re
+
+    d = _demo_copy(small_demo, tmp_path)
+    (d / "tracks.npz").unlink()
+    mutate(d / name)
+    out = tmp_path / "out" / "tracks.npz"
+    assert main(["track", str(d), "--out", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert re.match(rf"prvd track: error: {re.escape(str(d / name))}: {expected}", err), err
+    assert "Traceback" not in err
+    assert not (tmp_path / "out").exists() and not (d / "tracks.npz").exists()
+
+
+def test_meta_frames_must_match_the_views(small_demo, tmp_path, capsys):
+    import json
+    import re
+
+    d = _demo_copy(small_demo, tmp_path)
+    (d / "tracks.npz").unlink()
+    (d / "truth.npz").unlink()  # else its frame count, checked first, disagrees with meta.json
+    held = len(list((d / "left").glob("*.png")))
+    meta = json.loads((d / "meta.json").read_text())
+    meta["frames"] = held + 17
+    (d / "meta.json").write_text(json.dumps(meta))
+    out = tmp_path / "out" / "tracks.npz"
+    assert main(["track", str(d), "--out", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    where = re.escape(str(d / "meta.json"))
+    assert re.match(rf"prvd track: error: {where}: frames: {held + 17}, but the view left/ holds {held} PNG "
+                    "frames", err), err
+    assert not (tmp_path / "out").exists()
+
+
+def _npz_bytes(arrays):
+    import io
+
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    return buffer.getvalue()
+
+
+def _npz_edit(edit):
+    def apply(path):
+        with np.load(path) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+        path.write_bytes(_npz_bytes(edit(arrays)))
+    return apply
+
+
+def _without(key):
+    return _npz_edit(lambda a: {k: v for k, v in a.items() if k != key})
+
+
+def _array(key, value):
+    return _npz_edit(lambda a: dict(a, **{key: value(a[key])}))
+
+
+def _position_at(value, status=None):
+    def edit(a):
+        p = a["position"].copy()
+        p[3, 1, 2] = value
+        s = a["status"].copy()
+        if status is not None:
+            s[3, 1] = status
+        return dict(a, position=p, status=s)
+    return _npz_edit(edit)
+
+
+GARBAGE = _bytes_edit(lambda b: b"\x93NUMPY not really" + bytes(range(256)))
+TRUNCATED = _bytes_edit(lambda b: b[: len(b) // 2])
+# (case, file, mutation, expected after "<file>: ")
+NPZ_CASES = [
+    ("truth-garbage", "truth.npz", GARBAGE, r"not a readable npz file"),
+    ("truth-truncated", "truth.npz", TRUNCATED, r"not a readable npz file, corrupt or truncated"),
+    ("truth-empty", "truth.npz", _bytes_edit(lambda b: b""), r"not a readable npz file"),
+    ("truth-no-wrist", "truth.npz", _without("wrist"), r"lacks the arrays wrist"),
+    ("truth-no-time", "truth.npz", _without("time"), r"lacks the arrays time"),
+    ("truth-markers-2d", "truth.npz", _array("markers", lambda v: v[..., :2]),
+     r"markers: has shape \(\d+, 5, 2\), expected \(F, M, 3\): axis 2 holds 2, expected 3"),
+    ("truth-frames", "truth.npz", _array("time", lambda v: v[:-1]), r"time: has shape .* expected F = \d+"),
+    ("truth-marker-count", "truth.npz", _array("marker_names", lambda v: v[:4]),
+     r"marker_names: .* axis 0 holds 4, expected M = 5"),
+    ("truth-string-markers", "truth.npz", _array("markers", lambda v: v.astype(str)),
+     r"markers: holds <U\d+ values"),
+    ("truth-nan-time", "truth.npz", _array("time", lambda v: np.where(np.arange(len(v)) == 2, np.nan, v)),
+     r"time: holds NaN or Infinity"),
+    ("tracks-garbage", "tracks.npz", GARBAGE, r"not a readable npz file"),
+    ("tracks-truncated", "tracks.npz", TRUNCATED, r"not a readable npz file, corrupt or truncated"),
+    ("tracks-no-status", "tracks.npz", _without("status"), r"lacks the arrays status"),
+    ("tracks-position-1e300", "tracks.npz", _position_at(1e300),
+     r"position\[3, 1\]: \[.*1e\+300\] with status 0; expected finite coordinates within 1000 m"),
+    ("tracks-position-inf", "tracks.npz", _position_at(np.inf), r"position\[3, 1\]: .* expected finite"),
+    ("tracks-position-nan-measured", "tracks.npz", _position_at(np.nan, status=0),
+     r"position\[3, 1\]: .*NaN only with status 3"),
+    ("tracks-position-2", "tracks.npz", _array("position", lambda v: v[..., :2]),
+     r"position: has shape \(\d+, 5, 2\), expected \(F, M, 3\): axis 2 holds 2, expected 3"),
+    ("tracks-status-7", "tracks.npz", _array("status", lambda v: np.where(np.arange(v.shape[1]) == 2, 7, v)),
+     r"status\[0, 2\]: 7 is not a status code; expected 0 \(both views\), 1 \(one view\), "
+     r"2 \(predicted\) or 3"),
+    ("tracks-status-float", "tracks.npz", _array("status", lambda v: v.astype(float)),
+     r"status: holds float64 values, expected integers"),
+    ("tracks-covariance-shape", "tracks.npz", _array("covariance", lambda v: v[..., :2]),
+     r"covariance: has shape .* expected \(F, M, 3, 3\)"),
+    ("tracks-frames-disagree", "tracks.npz", _array("time", lambda v: v[:-2]),
+     r"position: has shape .* expected F = \d+"),
+]
+
+
+@pytest.mark.parametrize("case, name, mutate, expected", NPZ_CASES, ids=[c[0] for c in NPZ_CASES])
+def test_bad_npz_exits_2_naming_file_and_array(small_demo, tmp_path, capsys, case, name, mutate, expected):
+    import re
+
+    d = _demo_copy(small_demo, tmp_path)
+    mutate(d / name)
+    out = tmp_path / "learned"
+    tracks = "vision" if name == "tracks.npz" else "truth"
+    assert main(["learn", str(d), "--tracks", tracks, "--out", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert re.match(rf"prvd learn: error: {re.escape(str(d / name))}: {expected}", err), err
+    assert "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["demo"]  # no output, no partial folder
+
+
+def test_the_unmutated_demo_learns(small_demo, tmp_path):
+    """The control of the two tests above: the same demo, untouched, learns with exit 0 from its
+    tracks.npz (and reads its truth.npz for the orientation error)."""
+    d = _demo_copy(small_demo, tmp_path)
+    assert main(["learn", str(d), "--tracks", "vision", "--out", str(tmp_path / "learned"), "-q"]) == 0
+    assert (tmp_path / "learned" / "learn.json").is_file()
+
+
+def test_a_corrupt_truth_is_refused_before_tracking(small_demo, tmp_path, capsys):
+    d = _demo_copy(small_demo, tmp_path)
+    (d / "tracks.npz").unlink()
+    TRUNCATED(d / "truth.npz")
+    assert main(["track", str(d), "-q"]) == 2
+    assert f"{d / 'truth.npz'}: not a readable npz file" in capsys.readouterr().err
+    assert not (d / "tracks.npz").exists() and not (d / "tracks.csv").exists()
+
+
+def test_no_json_output_holds_nan_or_infinity(tmp_path):
+    from dataclasses import replace
+
+    from prvd.errors import ContractError
+    from prvd.robot.execute import ExecutionReport
+    from prvd.schema import dumps, write_json
+
+    with pytest.raises(ContractError, match=r"^x.json: program\.max_deviation_mm: nan cannot be written"):
+        dumps({"demos": ["a"], "program": {"tolerance_m": 0.003, "max_deviation_mm": float("nan")}}, "x.json")
+    with pytest.raises(ContractError, match=r"y.json: a\[1\]\.b: inf cannot be written"):
+        write_json(tmp_path / "y.json", {"a": [0, {"b": float("inf")}]}, None)
+    assert not (tmp_path / "y.json").exists()
+    report = ExecutionReport("ur5e", "pick_place", "p.prvd", True, 1.0, 0.5, 1.0, None, None, 0.05, 0.1, [],
+                             20.0, 0, 0, 0.0, 3.0, 0.05, {}, 1.0, 5.0)
+    report.save(tmp_path / "report.json")  # the schema takes a finite report
+    bad = replace(report, tcp_rms_error_mm=float("nan"))
+    with pytest.raises(ContractError, match=r"report.json: tcp_rms_error_mm: nan cannot be written"):
+        bad.save(tmp_path / ".partial", where=tmp_path / "report.json")
+    assert not (tmp_path / ".partial").exists()
+    with pytest.raises(ContractError, match=r"r2.json: success: \"yes\" is not true or false"):
+        replace(report, success="yes").save(tmp_path / "r2.json")
