@@ -52,6 +52,23 @@ class UpdateResult(NamedTuple):
     residual_px: np.ndarray
 
 
+class _Linearisation(NamedTuple):
+    """The measurement model of every camera at one state (2C rows, x then y per camera)."""
+
+    h: np.ndarray  # (2C,) predicted pixels [px]; NaN for cameras the point is behind
+    Hp: np.ndarray  # (2C, 3) d(pixel)/d(position) [px/m]
+    PHt: np.ndarray  # (n, 2C) P Hᵀ
+    HPHt: np.ndarray  # (2C, 2C) H P Hᵀ [px²]
+    in_front: np.ndarray  # (C,) bool: the point is in front of each camera
+    uv: np.ndarray  # (C, 2) h by camera
+    cov: np.ndarray  # (C, 2, 2) predicted pixel covariance J P Jᵀ + σ² I [px²]
+
+
+def _rows(views: np.ndarray) -> np.ndarray:
+    """The rows (x, y) of the cameras ``views`` in a stacked 2C measurement."""
+    return np.stack([2 * views, 2 * views + 1], axis=1).ravel()
+
+
 def _motion_model(model: str, dt: float, sigma: float) -> tuple[np.ndarray, np.ndarray]:
     """Transition F and process noise Q of the discrete white-noise models (module doc)."""
     if model == "cv":
@@ -118,6 +135,7 @@ class StereoIEKF:
         self.F, self.Q = _motion_model(model, self.dt, float(accel_sigma))
         self._x: np.ndarray | None = None
         self._P: np.ndarray | None = None
+        self._at_state: _Linearisation | None = None  # the measurement model at the state, once
 
     # -- state ------------------------------------------------------------------------
 
@@ -164,7 +182,7 @@ class StereoIEKF:
         P[3:6, 3:6] = np.eye(3) * velocity_sigma**2
         if self.dim == 9:
             P[6:, 6:] = np.eye(3) * acceleration_sigma**2
-        self._x, self._P = x, P
+        self._set(x, P)
 
     def triangulation_covariance(self, p_world: np.ndarray) -> np.ndarray:
         """(3, 3) first-order covariance in [m²] of triangulating ``p_world`` from all cameras.
@@ -181,6 +199,28 @@ class StereoIEKF:
             )
         info = np.einsum("cij,cik->jk", J[seen], J[seen]) / self.pixel_sigma**2
         return np.linalg.inv(info)
+
+    def _set(self, x: np.ndarray, P: np.ndarray) -> None:
+        self._x, self._P, self._at_state = x, P, None
+
+    def _linearisation(self) -> _Linearisation:
+        """The measurement model in every camera at the current state, computed once a state:
+        the tracker gates several candidate pairs against the same prediction."""
+        if self._at_state is None:
+            x, P = self._require()
+            C = len(self.cameras)
+            h, H = self._measurement(x[:3], np.arange(C))
+            Hp = H[:, :3]
+            PHt = P[:, :3] @ Hp.T  # (n, 2C)
+            in_front = np.isfinite(h[::2])
+            HPHt = Hp @ PHt[:3]  # NaN rows and columns for cameras the point is behind
+            uv = h.reshape(C, 2)
+            cov = np.stack([HPHt[2 * c : 2 * c + 2, 2 * c : 2 * c + 2] for c in range(C)])
+            cov = cov + np.eye(2) * self.pixel_sigma**2
+            for a in (h, Hp, PHt, HPHt, uv, cov):
+                a.flags.writeable = False  # shared by every caller until the state changes
+            self._at_state = _Linearisation(h, Hp, PHt, HPHt, in_front, uv, cov)
+        return self._at_state
 
     def _require(self) -> tuple[np.ndarray, np.ndarray]:
         if self._x is None or self._P is None:
@@ -229,13 +269,12 @@ class StereoIEKF:
         x = np.zeros_like(x)
         x[:3] = position
         x[3:6] = velocity
-        self._x = x
+        self._set(x, self._P)
 
     def predict(self) -> None:
         """Propagates the state by one frame, ``dt``, with the motion model."""
         x, P = self._require()
-        self._x = self.F @ x
-        self._P = self.F @ P @ self.F.T + self.Q
+        self._set(self.F @ x, self.F @ P @ self.F.T + self.Q)
 
     def _measurement(self, p: np.ndarray, views: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """h(p) (2m,) in [px] and its Jacobian H (2m, n) for the cameras in ``views``."""
@@ -260,7 +299,8 @@ class StereoIEKF:
         R = np.zeros((2 * len(views), 2 * len(views)))
         for i, c in enumerate(views):
             block = covariances[c]
-            if not (np.all(np.isfinite(block)) and block[0, 0] > 0 and np.linalg.det(block) > 0):
+            a, b, c_, d = (float(v) for v in block.ravel())
+            if not (math.isfinite(a + b + c_ + d) and a > 0 and a * d - b * c_ > 0):
                 raise PrvdError(f"pixel covariance of camera {c} must be positive definite, got "
                                 f"{block.tolist()}")
             R[2 * i : 2 * i + 2, 2 * i : 2 * i + 2] = block
@@ -272,11 +312,9 @@ class StereoIEKF:
             raise PrvdError(
                 f"pixels must have shape ({len(self.cameras)}, 2), one row per camera, got {pixels.shape}"
             )
-        x, _ = self._require()
-        finite = np.all(np.isfinite(pixels), axis=1)
+        finite = np.isfinite(pixels[:, 0]) & np.isfinite(pixels[:, 1])
         # A view in which the predicted point is behind the camera cannot be linearised.
-        in_front = np.array([cam.to_camera(x[:3])[2] > 0 for cam in self.cameras])
-        return pixels, np.flatnonzero(finite & in_front)
+        return pixels, np.flatnonzero(finite & self._linearisation().in_front)
 
     def innovation_distance(self, pixels: np.ndarray, covariances: np.ndarray | None = None) -> float:
         """Mahalanobis distance of a measurement from the current (predicted) state.
@@ -296,10 +334,10 @@ class StereoIEKF:
         pixels, views = self._views(pixels)
         if views.size == 0:
             return math.nan
-        x, P = self._require()
-        h, H = self._measurement(x[:3], views)
-        nu = pixels[views].ravel() - h
-        S = H @ P @ H.T + self._noise(views, covariances)
+        lin = self._linearisation()
+        rows = _rows(views)
+        nu = pixels[views].ravel() - lin.h[rows]
+        S = lin.HPHt[np.ix_(rows, rows)] + self._noise(views, covariances)
         return float(math.sqrt(nu @ np.linalg.solve(S, nu)))
 
     def predicted_pixels(self) -> tuple[np.ndarray, np.ndarray]:
@@ -307,14 +345,11 @@ class StereoIEKF:
 
         Returns:
             (C, 2) pixels of the current (predicted) position in [px] and (C, 2, 2) their
-            covariance J P_pp Jᵀ + R in [px²]; NaN for cameras the point is behind.
+            covariance J P_pp Jᵀ + R in [px²]; NaN for cameras the point is behind. Both are
+            read-only: they are computed once a state and shared.
         """
-        x, P = self._require()
-        h, H = self._measurement(x[:3], np.arange(len(self.cameras)))
-        uv = h.reshape(-1, 2)
-        J = H[:, :3].reshape(-1, 2, 3)
-        cov = J @ P[:3, :3] @ np.swapaxes(J, 1, 2) + np.eye(2) * self.pixel_sigma**2
-        return uv, cov
+        lin = self._linearisation()
+        return lin.uv, lin.cov
 
     def update(self, pixels: np.ndarray, covariances: np.ndarray | None = None) -> UpdateResult:
         """Corrects the state with the pixels measured in this frame.
@@ -347,30 +382,43 @@ class StereoIEKF:
         x_pred, P = self._require()
         z = pixels[views].ravel()
         R = self._noise(views, covariances)
+        lin = self._linearisation()
+        rows = _rows(views)
         x_i = x_pred
         mahalanobis = math.nan
         done = 0
         for i in range(self.iterations):
-            h, H = self._measurement(x_i[:3], views)
-            if not (np.all(np.isfinite(h)) and np.all(np.isfinite(H))):
-                break  # the iterate left the field of view: keep the last good one
-            S = H @ P @ H.T + R
-            K = np.linalg.solve(S, H @ P).T  # P Hᵀ S⁻¹, S and P symmetric
-            if i == 0:
+            if i == 0:  # at the prediction: the model the gates used
+                h, Hp, PHt = lin.h[rows], lin.Hp[rows], lin.PHt[:, rows]
+            else:
+                h, H = self._measurement(x_i[:3], views)
+                if not (np.all(np.isfinite(h)) and np.all(np.isfinite(H))):
+                    break  # the iterate left the field of view: keep the last good one
+                Hp = H[:, :3]  # h depends on the position only
+                PHt = P[:, :3] @ Hp.T
+            S = Hp @ PHt[:3] + R
+            if i == 0:  # the gain P Hᵀ S⁻¹ and S⁻¹ ν in one solve
                 nu = z - h
-                mahalanobis = float(math.sqrt(nu @ np.linalg.solve(S, nu)))
-            x_next = x_pred + K @ (z - h - H @ (x_pred - x_i))
+                solved = np.linalg.solve(S, np.column_stack([PHt.T, nu]))
+                K = solved[:, :-1].T
+                mahalanobis = float(math.sqrt(nu @ solved[:, -1]))
+            else:
+                K = np.linalg.solve(S, PHt.T).T  # S and P symmetric
+            x_next = x_pred + K @ (z - h - Hp @ (x_pred[:3] - x_i[:3]))
             step = float(np.max(np.abs(x_next - x_i)))
-            x_i, K_last, H_last = x_next, K, H
+            x_i, K_last, Hp_last = x_next, K, Hp
             done = i + 1
             if step < self.tol:
                 break
         if done == 0:
             return UpdateResult(False, 0, math.nan, np.full((C, 2), np.nan))
-        A = np.eye(self.dim) - K_last @ H_last
+        A = np.eye(self.dim)
+        A[:, :3] -= K_last @ Hp_last
         P_new = A @ P @ A.T + K_last @ R @ K_last.T
-        self._x, self._P = x_i, 0.5 * (P_new + P_new.T)
+        self._set(x_i, 0.5 * (P_new + P_new.T))
         residual = np.full((C, 2), np.nan)
         for c in views:
-            residual[c] = pixels[c] - self.cameras[c].project(x_i[:3])
+            hit = self.cameras[c].project_point(x_i[:3])
+            if hit is not None:
+                residual[c] = pixels[c] - hit[0]
         return UpdateResult(True, done, mahalanobis, residual)
