@@ -58,11 +58,11 @@ DRESSING_PATH_RATE = 30.0  # [Hz] samples of the scripted TCP the scene dressing
 # Fast zlib and no PNG row filter: flat-shaded renders compress as well unfiltered, and the
 # adaptive filter search would cost four times the encoding time.
 PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE]
-# Views with sensor noise: Huffman coding of the horizontal differences compresses noise 20 %
-# better than fast zlib and 30 % faster (measured on 640x480 lab frames: 353 KB in 8 ms vs
-# 445 KB in 11 ms); on the flat clean renders it would be five times larger.
-NOISY_PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_SUB,
-                    cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY]
+# Views with sensor noise are stored without compression (deflate's stored blocks, no row
+# filter). Noise leaves little to compress: on a 640x480 lab frame, one core, the best zlib
+# setting (Huffman coding of the horizontal differences) took 8 ms to encode and 6 ms to
+# decode for 401 KB, stored blocks 1.5 ms and 0.75 ms for 923 KB (the raw pixels).
+NOISY_PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 0, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE]
 # Margin in [px] around a marker's analytic image inside which its labels are rendered.
 LABEL_MARGIN = 3
 MAX_PENDING_WRITES = 16

@@ -28,9 +28,17 @@ The predicted 8-bit standard deviation of a flat patch of signal S is therefore
 ``255 · d(sRGB)/dS · (G / FW) · sqrt(S · FW / G + σ_r²)`` (plus quantisation, 1/√12 DN).
 
 Noise is drawn from a stream of the demo's seed per camera and frame (so frames can be
-processed on any thread) by inverse-transform sampling of a 65536-entry normal table,
-six times faster than ``Generator.standard_normal``. Cost at 640×480: about 1 ms per view
-without noise, 6–8 ms with noise.
+processed on any thread) by inverse-transform sampling of a 65536-entry normal table: the
+PCG64 stream's raw 64-bit words, each cut into four uniform 16-bit indices, pick its
+entries (the table's quantiles reach ±4.3 σ and its variance is exactly 1; these are the
+indices ``Generator.integers(0, 65536, dtype=uint16)`` draws, without its bookkeeping). That
+is six times faster than ``Generator.standard_normal``. The rest runs in OpenCV's kernels,
+which release the GIL (two views develop at once on two cores), ``BLOCK_ROWS`` rows at a
+time so that a block's passes stay in the core's cache: ``L += σ z`` in one pass, and white
+balance, scaling to the 16-bit grid, rounding and clipping in another. The images equal
+those of the whole-frame numpy passes this replaced but for rounding ties (3 values of a
+640×480 lab frame differ, by 1). Cost at 640×480 (one core, load ~8): about 1.5 ms per view
+without noise, 6 ms with noise (10–13 ms before).
 """
 
 from __future__ import annotations
@@ -51,6 +59,9 @@ _NOISE_STREAM = 0x6E6F6973  # "nois"
 SENSOR_KNOBS = ("exposure_ev", "gain", "full_well_e", "read_noise_e", "wb_red", "wb_blue", "vignetting",
                 "jpeg_quality")
 CANVAS_MARGIN = 1.5  # [px] of canvas beyond the farthest sample, for bilinear interpolation
+# Rows of a frame developed at a time: a 640 px block's float32 scratch (240 KB an array) stays
+# in a core's L2 cache; whole-frame passes took 1.7 times as long (10 against 5.8 ms a view).
+BLOCK_ROWS = 32
 
 
 def _srgb_decode(v: np.ndarray) -> np.ndarray:
@@ -88,14 +99,14 @@ def to_linear(rgb: np.ndarray) -> np.ndarray:
 
 def to_srgb8(linear: np.ndarray, gains: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> np.ndarray:
     """Linear light (H, W, 3), times per-channel ``gains`` and clipped to [0, 1], to a rounded
-    8-bit sRGB image; ``linear`` is overwritten."""
-    if gains == (1.0, 1.0, 1.0):
-        np.multiply(linear, np.float32(_LINEAR_LEVELS), out=linear)
-    else:  # OpenCV scales channels by a scalar five times faster than numpy broadcasts
-        cv2.multiply(linear, tuple(_LINEAR_LEVELS * g for g in gains) + (0.0,), dst=linear)
-    np.clip(linear, 0.0, np.float32(_LINEAR_LEVELS), out=linear)
-    np.add(linear, np.float32(0.5), out=linear)
-    return np.take(_LINEAR_TO_SRGB8, linear.astype(np.uint16))
+    8-bit sRGB image.
+
+    One OpenCV pass scales each channel to the 16-bit grid, rounds to nearest (ties to even:
+    a tie is an exact 16-bit half step, which no 8-bit level's light lands on) and saturates
+    to [0, 65535]; a table lookup then encodes.
+    """
+    scale = tuple(_LINEAR_LEVELS * float(g) for g in gains) + (0.0,)
+    return np.take(_LINEAR_TO_SRGB8, cv2.multiply(linear, scale, dtype=cv2.CV_16U))
 
 
 def vignetting_map(width: int, height: int, principal_point: tuple[float, float],
@@ -167,28 +178,54 @@ class Sensor:
         fw, g = self.camera.full_well_e, self.camera.gain
         return np.sqrt(np.maximum(signal, 0.0) * (g / fw) + (g * self.camera.read_noise_e / fw) ** 2)
 
+    def noise_indices(self, frame: int, shape: tuple[int, ...]) -> np.ndarray:
+        """Uniform uint16 indices into the normal table, of ``shape``, for frame ``frame`` of
+        this camera: the same for the same seed, camera and frame (see the module)."""
+        n = math.prod(shape)
+        words = np.random.PCG64([self.seed, _NOISE_STREAM, self.index, int(frame)]).random_raw(-(-n // 4))
+        return words.view(np.uint16)[:n].reshape(shape)
+
+    def normal(self, frame: int, shape: tuple[int, ...]) -> np.ndarray:
+        """Standard normal float32 draws of ``shape`` for frame ``frame`` of this camera."""
+        return np.take(_NORMAL, self.noise_indices(frame, shape))
+
     def capture(self, linear: np.ndarray, frame: int) -> np.ndarray:
         """The camera's 8-bit sRGB image of ``linear`` light (H, W, 3) float32 at frame ``frame``.
 
-        ``linear`` is overwritten.
+        ``linear`` is overwritten. The frame is developed ``BLOCK_ROWS`` rows at a time, so
+        each block's passes run in the core's cache.
         """
         cam = self.camera
-        if self.light is not None:
-            np.multiply(linear, self.light, out=linear)
-        elif self.exposure != 1.0:
-            np.multiply(linear, np.float32(self.exposure), out=linear)
-        if cam.full_well_e > 0:
+        h = linear.shape[0]
+        rgb = np.empty(linear.shape, np.uint8)
+        noisy = cam.full_well_e > 0
+        index = self.noise_indices(frame, linear.shape) if noisy else None
+        block = (min(BLOCK_ROWS, h),) + linear.shape[1:]
+        sigma, z = np.empty(block, np.float32), np.empty(block, np.float32)
+        codes = np.empty(block, np.uint16)
+        if noisy and (self._read_variance is None or self._read_variance.shape != block):
             fw, g = cam.full_well_e, cam.gain
-            if self._read_variance is None or self._read_variance.shape != linear.shape:
-                self._read_variance = np.full(linear.shape, (g * cam.read_noise_e / fw) ** 2, np.float32)
-            sigma = cv2.sqrt(cv2.scaleAdd(linear, g / fw, self._read_variance))
-            rng = np.random.default_rng([self.seed, _NOISE_STREAM, self.index, int(frame)])
-            z = np.take(_NORMAL, rng.integers(0, 65536, linear.shape, dtype=np.uint16))
-            np.multiply(sigma, z, out=sigma)
-            np.add(linear, sigma, out=linear)
-        if self.wb != (1.0, 1.0, 1.0):
-            np.minimum(linear, 1.0, out=linear)  # the raw signal clips before white balance
-        rgb = to_srgb8(linear, self.wb)
+            self._read_variance = np.full(block, (g * cam.read_noise_e / fw) ** 2, np.float32)
+        scale = tuple(_LINEAR_LEVELS * g for g in self.wb) + (0.0,)
+        for r0 in range(0, h, BLOCK_ROWS):
+            r1 = min(h, r0 + BLOCK_ROWS)
+            light, n = linear[r0:r1], r1 - r0
+            if self.light is not None:
+                np.multiply(light, self.light[r0:r1], out=light)
+            elif self.exposure != 1.0:
+                np.multiply(light, np.float32(self.exposure), out=light)
+            if noisy:
+                cv2.scaleAdd(light, cam.gain / cam.full_well_e, self._read_variance[:n], dst=sigma[:n])
+                cv2.sqrt(sigma[:n], sigma[:n])
+                np.take(_NORMAL, index[r0:r1], out=z[:n])
+                cv2.accumulateProduct(sigma[:n], z[:n], light)  # L += σ z
+            if min(self.wb) < 1.0:
+                # The raw signal clips at full scale before white balance (a gain >= 1 clips it
+                # in the encoding anyway).
+                np.minimum(light, np.float32(1.0), out=light)
+            # White balance, the 16-bit grid, rounding and clipping to [0, 1] in one pass.
+            cv2.multiply(light, scale, dst=codes[:n], dtype=cv2.CV_16U)
+            np.take(_LINEAR_TO_SRGB8, codes[:n], out=rgb[r0:r1])
         if cam.jpeg_quality > 0:
             ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
                                    [cv2.IMWRITE_JPEG_QUALITY, int(cam.jpeg_quality)])
