@@ -12,7 +12,16 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .command import Bounded, Command, Console, add_commands, run_command, write_atomic
+from .command import (
+    Bounded,
+    Command,
+    Console,
+    OutputFile,
+    OutputFolder,
+    add_commands,
+    run_command,
+    write_atomic,
+)
 from .errors import PrvdError
 from .program.from_path import MAX_TOLERANCE, MIN_TOLERANCE
 from .schema import dumps
@@ -142,6 +151,14 @@ def _track_video(args: argparse.Namespace) -> Path | None:
     return video
 
 
+def _track_outputs(args: argparse.Namespace) -> list[OutputFile | None]:
+    """tracks.npz, the CSV beside it and the overlay video."""
+    out, video = _track_out(args), _track_video(args)
+    return [OutputFile(out, (".npz",), "--out", "tracks file"),
+            OutputFile(out.with_suffix(".csv"), (".csv",), "--out", "tracks CSV"),
+            OutputFile(video, (".mp4",), "--video", "video") if video is not None else None]
+
+
 def _demo_files(demo: str) -> list[Path]:
     d = Path(demo)
     return [d / "meta.json", d / "rig.json", d / "markers.json", d / "truth.npz"]
@@ -229,7 +246,8 @@ def _compare_groups(args: argparse.Namespace) -> dict:
 def _compare_outputs(args: argparse.Namespace) -> list[Path]:
     from .vision.compare import condition_files
 
-    return [Path(args.out) / f for condition in _compare_groups(args) for f in condition_files(condition)]
+    return [OutputFile(Path(args.out) / f, (Path(f).suffix,), "--out", f"{Path(f).suffix[1:]} file")
+            for condition in _compare_groups(args) for f in condition_files(condition)]
 
 
 def _compare(args: argparse.Namespace, console: Console) -> int:
@@ -455,6 +473,18 @@ def _run(args: argparse.Namespace, console: Console) -> int:
     return 0 if report.success else 1
 
 
+def _conditions_file(args: argparse.Namespace) -> list[str]:
+    """The conditions file a command reads, if ``--conditions`` names one."""
+    return [args.conditions] if args.conditions.lower().endswith(".json") else []
+
+
+def _learn_inputs(args: argparse.Namespace) -> list[Path]:
+    """The demo set and the files of its demo dirs, which ``prvd learn`` reads."""
+    from .demo import demo_dirs
+
+    return [Path(args.demos), *(f for d in demo_dirs(args.demos) for f in _demo_files(d))]
+
+
 def _tasks_text() -> str:
     from .world import TASKS
 
@@ -472,6 +502,7 @@ def commands() -> list[Command]:
             "rig, and write a folder of prvd-demo/1 demo dirs: both views, rig.json, markers.json, "
             f"truth.npz and per-pixel marker masks. Tasks: {_tasks_text()}.",
             _generate_arguments, _generate,
+            inputs=lambda a: _conditions_file(a), outputs=lambda a: [OutputFolder(Path(a.out), a.overwrite)],
         ),
         Command(
             "track", "find and track the markers of a demo dir in stereo",
@@ -483,7 +514,7 @@ def commands() -> list[Command]:
             "of the tracker's work.",
             _track_arguments, _track,
             inputs=lambda a: _demo_files(a.demo),
-            outputs=lambda a: [_track_out(a), _track_out(a).with_suffix(".csv"), _track_video(a)],
+            outputs=_track_outputs,
         ),
         Command(
             "compare-clustering", "score the colour clustering methods against truth masks",
@@ -504,6 +535,7 @@ def commands() -> list[Command]:
             "velocity profile and write the robot program. Writes program.prvd, path.npz, bundle.npz, "
             "segments.json, learn.json, bundle.png and speed.png into --out.",
             _learn_arguments, _learn,
+            inputs=_learn_inputs, outputs=lambda a: [OutputFolder(Path(a.out), a.overwrite)],
         ),
         Command(
             "execute", "run a program on a simulated arm and score it",
@@ -513,7 +545,8 @@ def commands() -> list[Command]:
             "success) and prints a summary.",
             _execute_arguments, _execute,
             inputs=lambda a: [a.program, a.path, *(_demo_files(a.demo) if a.demo else [])],
-            outputs=lambda a: [_execute_out(a), a.video],
+            outputs=lambda a: [OutputFile(_execute_out(a), (".json",), "--out", "report (JSON)"),
+                               a.video and OutputFile(Path(a.video), (".mp4",), "--video", "video")],
         ),
         Command(
             "run", "generate, track, learn, execute and score, end to end",
@@ -521,6 +554,7 @@ def commands() -> list[Command]:
             "execute it on the arm and score it. Writes OUT/demos, OUT/learn (program, path, bundle, "
             "figures, tracks), OUT/report.json and OUT/execution.mp4. Exits 1 if the task failed.",
             _run_arguments, _run,
+            inputs=lambda a: _conditions_file(a), outputs=lambda a: [OutputFolder(Path(a.out), a.overwrite)],
         ),
         *program_commands(),
     ]

@@ -14,8 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .command import OutputFolder, check_folder, forget_outputs, record_outputs
 from .demo import DemoReader, demo_dirs
-from .errors import DatasetError, OutputExistsError, UnknownNameError
+from .errors import DatasetError, UnknownNameError
 from .learn.effector import EffectorTrajectory
 from .learn.pipeline import effector_from_demo, learn, orientation_error
 from .learn.plots import plot_bundles, plot_speed_profile
@@ -118,8 +119,7 @@ def learn_to_folder(
     check_tolerance(tolerance)
     if not mixed_tasks:
         _check_one_task(dirs)
-    if out.exists() and any(out.iterdir()) and not overwrite:
-        raise OutputExistsError(f"{out} is not empty; pass --overwrite to replace its results")
+    check_folder("learn", OutputFolder(out, overwrite))  # only what prvd wrote may be replaced
     start = time.perf_counter()
     tmp = out.parent / f".{out.name}.partial"
     if tmp.exists():
@@ -164,18 +164,22 @@ def learn_to_folder(
         (tmp / "learn.json").write_text(dumps(summary, str(out / "learn.json"), "learn"))
         plot_bundles(learned, tmp / "bundle.png")
         plot_speed_profile(learned, tmp / "speed.png")
+        written = sorted(p.name for p in tmp.iterdir())
         if out.exists():
-            for entry in LEARN_OUTPUTS:
-                p = out / entry
+            # check_folder made sure that every entry here is prvd's.
+            stale = [out / entry for entry in LEARN_OUTPUTS if (out / entry).exists()]
+            for p in stale:
                 if p.is_dir():
                     shutil.rmtree(p)
-                elif p.exists():
+                else:
                     p.unlink()
-            for p in tmp.iterdir():
-                p.rename(out / p.name)
+            forget_outputs(p for p in stale if p.name not in written)
+            for name in written:
+                (tmp / name).rename(out / name)
             tmp.rmdir()
         else:
             tmp.rename(out)
+        record_outputs("learn", [out / name for name in written])
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise

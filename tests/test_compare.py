@@ -10,6 +10,7 @@ import pytest
 from scipy import ndimage
 
 from prvd.cli import main
+from prvd.command import MANIFEST
 from prvd.demo import DemoReader
 from prvd.sim import StereoRigSpec, generate_demos
 from prvd.vision.compare import BASELINE, compare_clustering, demo_condition
@@ -105,7 +106,7 @@ def test_one_table_and_figure_per_condition(tiny_demo, tmp_path, capsys):
     assert main(["compare-clustering", str(mixed), "--methods", methods, "--frames", "2",
                  "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    written = sorted(p.name for p in out.iterdir())
+    written = sorted(p.name for p in out.iterdir() if p.name != MANIFEST)  # the manifest: prvd.command
     conditions = ("clean", "lab", "dim_room")
     assert written == sorted(f"clustering_{c}.{ext}" for c in conditions for ext in ("csv", "png"))
     for condition in ("clean:", "lab:", "dim_room:"):

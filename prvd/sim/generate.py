@@ -32,7 +32,8 @@ import mujoco
 import numpy as np
 
 from .. import __version__
-from ..demo import DEMO_FORMAT, demo_dirs, frame_name, write_json
+from ..command import OutputFolder, check_folder
+from ..demo import DEMO_FORMAT, frame_name, write_json
 from ..errors import OutputExistsError, PrvdError
 from ..markers import save_markers
 from ..rig import Camera, intrinsics_from_fovy, save_rig
@@ -612,26 +613,11 @@ def _check_layout_seed(layout_seed: int | None) -> None:
 
 
 def _check_output(out: Path, overwrite: bool) -> list[Path]:
-    """Existing demo dirs in ``out`` that may be replaced; refuses anything else."""
-    if not out.exists():
-        return []
-    if not out.is_dir():
-        raise OutputExistsError(f"{out} exists and is not a folder")
-    entries = [p for p in out.iterdir()]
-    if not entries:
-        return []
-    if not overwrite:
-        raise OutputExistsError(
-            f"{out} is not empty; pass --overwrite (overwrite=True) to replace its demos"
-        )
-    foreign = [p.name for p in entries if not (p / "meta.json").is_file()
-               and not p.name.endswith(".partial")]
-    if foreign:
-        raise OutputExistsError(
-            f"refusing to overwrite {out}: it holds entries that are not prvd demo dirs: "
-            + ", ".join(sorted(foreign)[:5])
-        )
-    return demo_dirs(out) if any((p / "meta.json").is_file() for p in entries) else []
+    """Existing demo dirs in ``out`` that may be replaced; refuses anything prvd did not write
+    (:func:`prvd.command.check_folder`: a folder is prvd's demo dir by its format field and
+    layout, a symbolic link never is)."""
+    existing = check_folder("generate", OutputFolder(out, overwrite))
+    return [p for p in existing if p.is_dir() and (p / "meta.json").is_file()]
 
 
 def generate_demos(
