@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
+from ..errors import PrvdError
 
 
 @dataclass(frozen=True)
@@ -20,11 +23,14 @@ class Window:
     @classmethod
     def around(cls, centre: np.ndarray, half_w: float, half_h: float, width: int, height: int) -> Window:
         """The box of half-size (half_w, half_h) [px] around ``centre``, clipped to the image."""
-        u, v = float(centre[0]), float(centre[1])
-        x0 = int(np.clip(np.floor(u - half_w), 0, width))
-        x1 = int(np.clip(np.ceil(u + half_w) + 1, 0, width))
-        y0 = int(np.clip(np.floor(v - half_h), 0, height))
-        y1 = int(np.clip(np.ceil(v + half_h) + 1, 0, height))
+        u, v, half_w, half_h = float(centre[0]), float(centre[1]), float(half_w), float(half_h)
+        if not all(map(math.isfinite, (u, v, half_w, half_h))):
+            raise PrvdError(f"a window needs a finite centre and half-size [px], got centre ({u}, {v}) "
+                            f"and half-size ({half_w}, {half_h})")
+        x0 = min(max(math.floor(u - half_w), 0), width)
+        x1 = min(max(math.ceil(u + half_w) + 1, 0), width)
+        y0 = min(max(math.floor(v - half_h), 0), height)
+        y1 = min(max(math.ceil(v + half_h) + 1, 0), height)
         return cls(x0, y0, max(x0, x1), max(y0, y1))
 
     @classmethod
@@ -87,9 +93,12 @@ def find_blobs(
         image: (h, w, 3) the crop's colours, to give each blob its mean colour.
     """
     x_off, y_off = (window.x0, window.y0) if window is not None else (0, 0)
-    if mask.size == 0 or not mask.any():
+    if mask.size == 0:
         return []
-    n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    mask8 = mask.view(np.uint8) if mask.dtype == bool and mask.flags.c_contiguous else mask.astype(np.uint8)
+    n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask8, connectivity=8)
+    if n == 1:
+        return []
     means = None
     if image is not None:
         flat = labels.ravel()
