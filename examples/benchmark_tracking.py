@@ -9,7 +9,9 @@ scores the tracks against truth: 3-D RMS and max error over the measured frames,
 floor, coverage (frames measured in both views among those where both views show at least
 half of the marker) and false two-view measurements (status "both" where a view does not show
 the marker), each against the target. Then, on the first demo of each condition: stereo frames
-per second of windowed and full-frame tracking and of PNG decoding alone, and the fit of the
+per second of windowed and full-frame tracking and of PNG decoding alone (from the process's
+CPU time, with the wall-clock rate and the load average beside it: on a shared machine other
+jobs stretch the wall clock, much less the CPU time of a pinned process), and the fit of the
 colour clustering on 20 000 pixels of the first frame plus the classification of the frame,
 HOS (c = 11) against KMeans, and the marker F1 against the truth masks of the tracker's
 segmentation with HOS as it runs (polynomial form, colour bins, tolerance) and with HOS exact
@@ -102,32 +104,44 @@ def _accuracy(condition: str, dirs: list[Path]) -> list[str]:
     return lines
 
 
+def _timed(run) -> tuple[float, float]:
+    """(CPU, wall) seconds of ``run()``: the CPU time is this process's work on its one core,
+    which other jobs on a shared machine slow down far less than the wall clock."""
+    cpu, wall = time.process_time(), time.perf_counter()
+    run()
+    return time.process_time() - cpu, time.perf_counter() - wall
+
+
 def _speed(path: Path, method: str) -> list[str]:
     demo = DemoReader(path)
+    n = demo.n_frames
 
     def decode_all():
         for _ in zip(*(demo.frames(c) for c in demo.cameras[:2])):
             pass
 
     decode_all()  # files in the page cache for every run alike
-    start = time.perf_counter()
-    decode_all()
-    decode = demo.n_frames / (time.perf_counter() - start)
-    rates = {}
-    for label, cfg in (("windowed", TrackerConfig(method=method)),
-                       ("full frame", TrackerConfig(method=method, full_frame=True))):
-        start = time.perf_counter()
-        track_demo(demo, cfg)
-        rates[label] = demo.n_frames / (time.perf_counter() - start)
-    windowed = 1 / rates["windowed"] - 1 / decode
-    full = 1 / rates["full frame"] - 1 / decode
+    load = os.getloadavg()[0]
+    decode = _timed(decode_all)
+    runs = {label: _timed(lambda cfg=cfg: track_demo(demo, cfg))
+            for label, cfg in (("windowed", TrackerConfig(method=method)),
+                               ("full frame", TrackerConfig(method=method, full_frame=True)))}
+    load = max(load, os.getloadavg()[0])
+    # Per stereo frame [s]: CPU time (the rates below) and wall clock (in brackets).
+    win_cpu, win_wall = (t / n for t in runs["windowed"])
+    full_cpu, full_wall = (t / n for t in runs["full frame"])
+    dec_cpu, dec_wall = (t / n for t in decode)
+    windowed, full = win_cpu - dec_cpu, full_cpu - dec_cpu
     return [
-        f"  tracking ({method}), decoding included: windowed {rates['windowed']:.1f} stereo frames/s, "
-        f"full frame {rates['full frame']:.1f}; windowed / full-frame = "
-        f"{rates['windowed'] / rates['full frame']:.1f}x (target >= 100 frames/s: "
-        f"{_verdict(rates['windowed'] >= 100)})",
-        f"  PNG decoding alone: {decode:.1f} stereo frames/s; tracking proper, decoding taken out: "
-        f"windowed {1e3 * windowed:.1f} ms, full frame {1e3 * full:.1f} ms a stereo frame, "
+        f"  speed on one core, CPU time (wall clock in brackets; load average {load:.1f} on "
+        f"{os.cpu_count()} cores):",
+        f"  tracking ({method}), decoding included: windowed {1 / win_cpu:.1f} stereo frames/s "
+        f"({1 / win_wall:.1f}), full frame {1 / full_cpu:.1f} ({1 / full_wall:.1f}); "
+        f"windowed / full-frame = {full_cpu / win_cpu:.1f}x (target >= 100 frames/s: "
+        f"{_verdict(1 / win_cpu >= 100)})",
+        f"  PNG decoding alone: {1 / dec_cpu:.1f} stereo frames/s ({1 / dec_wall:.1f}), "
+        f"{1e3 * dec_cpu:.1f} ms a stereo frame; tracking proper, decoding taken out: windowed "
+        f"{1e3 * windowed:.1f} ms, full frame {1e3 * full:.1f} ms a stereo frame, "
         f"{full / windowed:.1f}x (target >= 10x: {_verdict(full >= 10 * windowed)})",
     ]
 
@@ -160,13 +174,8 @@ def _clustering(path: Path) -> list[str]:
     sample = pixels[np.random.default_rng(0).choice(len(pixels), 20000, replace=False)]
     c = len(demo.markers) + 6
 
-    def timed(fit_predict, repeats=3):  # the best of a few runs: the machine is shared
-        best = np.inf
-        for _ in range(repeats):
-            start = time.perf_counter()
-            fit_predict()
-            best = min(best, time.perf_counter() - start)
-        return best
+    def timed(fit_predict, repeats=3):  # CPU time, the best of a few runs: the machine is shared
+        return min(_timed(fit_predict)[0] for _ in range(repeats))
 
     t_km = timed(lambda: KMeans(n_clusters=c, n_init=1, random_state=0).fit(sample).predict(pixels))
     t_hos = timed(lambda: HOSClustering(n_clusters=c).fit(sample).predict(pixels))
