@@ -164,19 +164,14 @@ def _ridge(cov: np.ndarray) -> np.ndarray:
     return cov + lam * np.eye(3)
 
 
-def _whitener(cov: np.ndarray) -> tuple[np.ndarray, float]:
-    """Symmetric inverse square root R^{-1/2} (by eigh) and log det R of an SPD matrix."""
-    evals, evecs = np.linalg.eigh(cov)
-    if not np.all(evals > 0):  # cannot happen after _ridge; a guard against misuse.
-        raise PrvdError(f"covariance is not positive definite (eigenvalues {evals})")
-    W = (evecs / np.sqrt(evals)) @ evecs.T
-    return W, float(np.sum(np.log(evals)))
-
-
 def _whiteners(covs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(c, 3, 3) symmetric R_k^{-1/2} and (c,) log det R_k of a stack of covariances."""
-    pairs = [_whitener(R) for R in covs]
-    return np.stack([W for W, _ in pairs]), np.array([ld for _, ld in pairs])
+    """(c, 3, 3) symmetric inverse square roots R_k^{-1/2} (by eigh) and (c,) log det R_k of a
+    stack of SPD covariances."""
+    evals, evecs = np.linalg.eigh(covs)
+    if not np.all(evals > 0):  # cannot happen after _ridge; a guard against misuse.
+        raise PrvdError(f"covariance is not positive definite (eigenvalues {evals.tolist()})")
+    W = (evecs / np.sqrt(evals)[:, None, :]) @ np.swapaxes(evecs, 1, 2)
+    return W, np.sum(np.log(evals), axis=1)
 
 
 def _distinct_colours(X: np.ndarray, bin_levels: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
