@@ -295,3 +295,28 @@ def test_per_view_covariance_weighs_the_views():
         f_gate.update(pixels, np.stack([np.zeros((2, 2)), np.eye(2)]))
     with pytest.raises(PrvdError, match=r"shape \(2, 2, 2\)"):
         f_gate.update(pixels, np.eye(2))
+
+
+def test_predicted_pixels_follow_every_change_of_state():
+    """The measurement model is computed once a state: predict, update and carry must each
+    give the projection and J P Jᵀ + σ² of the new state, and the shared arrays are read-only."""
+    cams = _workcell_rig()
+    f = StereoIEKF(cams, 1.0 / FPS, pixel_sigma=SIGMA_PX)
+    p0 = CENTRE.copy()
+    f.initialize(p0, v=np.array([0.3, 0.0, 0.0]))
+
+    def check():
+        uv, cov = f.predicted_pixels()
+        np.testing.assert_allclose(uv, _project(cams, f.position), atol=1e-9)
+        J = np.stack([cam.projection_jacobian(f.position) for cam in cams])
+        expected = J @ f.position_covariance @ np.swapaxes(J, 1, 2) + np.eye(2) * SIGMA_PX**2
+        np.testing.assert_allclose(cov, expected, rtol=1e-9)
+        assert not uv.flags.writeable and not cov.flags.writeable
+
+    check()
+    f.predict()
+    check()  # moved 1 cm along x: the pixels of the old state would be ~6 px off
+    f.update(_project(cams, p0 + np.array([0.01, 0.0, 0.0])))
+    check()
+    f.carry(p0 + np.array([0.0, 0.05, 0.0]), np.zeros(3))
+    check()
