@@ -31,7 +31,9 @@ MAX_DELAY = 600.0  # [s]
 MAX_POSITION = 10.0  # [m]
 MAX_ANGLE_DEG = 360.0  # [deg]
 
-SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# No example database: the runs leave no .hypothesis folder in the working tree.
+SETTINGS = settings(max_examples=300, deadline=None, database=None,
+                    suppress_health_check=[HealthCheck.too_slow])
 
 KEYWORDS = ["PROGRAM", "SPEED", "OPEN", "CLOSE", "MOVE", "MOVES", "CURVE", "ROTATE", "DELAY"]
 # Letters that str.upper() maps onto ASCII ones, and look-alikes: none of them is a keyword letter.
