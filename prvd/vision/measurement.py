@@ -75,6 +75,53 @@ NORMAL_TOL_DEG = 20.0
 _COS_NORMAL = math.cos(math.radians(NORMAL_TOL_DEG))
 
 
+# Edge refinement (module docstring): rays across the predicted outline, sampled in linear light.
+EDGE_RAYS = 32
+# A whole blob of a marker whose segmented area is at least this fraction of its image keeps
+# its centroid: the segmentation holds the marker's rim all round (clean lighting).
+EDGE_KAPPA = 0.95
+_RAY_T = np.arange(-3.0, 2.51, 0.25)  # [px] offsets along each ray's normal, outline at 0
+_BACKGROUND_SAMPLES = 3  # the outermost samples (2-2.5 px outside) give the background
+_INSIDE_SAMPLE = 6  # the sample 1.5 px inside: the marker's level for a step edge
+# A background darker than this (linear light, 0-1) carries no colour to unmix: ~ sRGB 50 of 255.
+UNMIX_FLOOR = 0.03
+# ... nor one whose colour lies within this angle [rad] of the marker's (sin of the angle).
+UNMIX_MIN_SIN = 0.1
+# A step edge against a dark background needs this contrast [linear light] to place its 50 %.
+STEP_MIN_CONTRAST = 0.1
+EDGE_GATE = 0.75  # [px] a ray's edge farther than this from the fitted outline is not the outline
+EDGE_START_GATE = 1.5  # [px] ... and, before the first fit, from the starting outline
+EDGE_START_MERGE = 0.5  # [px] starts this close give the same fit: one is tried
+EDGE_RIVAL_FRACTION = 0.7  # fits with this fraction of the best's rays on their outline are its rivals
+MIN_EDGE_RAYS = 8  # fewer true-edge rays fix no centre
+# ... nor rays spanning a shorter arc [deg]: a cut marker's visible arc, and a whole one's
+# (where the background takes no unmixing all round, a short arc of the lit side is less sure of
+# the centre than the blob's centroid).
+MIN_EDGE_ARC_DEG = 100.0
+MIN_WHOLE_EDGE_ARC_DEG = 180.0
+EDGE_SIGMA_FLOOR = 0.1  # [px] least noise of a ray's edge (rasterisation, blur)
+# IEC 61966-2-1 transfer function: 8-bit sRGB to linear light (cameras encode their output so).
+_V = np.arange(256) / 255.0
+SRGB_TO_LINEAR = np.where(_V <= 0.04045, _V / 12.92, ((_V + 0.055) / 1.055) ** 2.4).astype(np.float32)
+del _V
+
+
+class EdgeFit(NamedTuple):
+    """The outline centre fitted to the true edges of a marker's image.
+
+    Attributes:
+        centre: (2,) outline centre in [px].
+        covariance: (2, 2) its covariance from the rays in [px²] (pixel noise not included).
+        rays: Rays whose edge lies on the fitted outline.
+        arc_deg: Angle the rays on the outline span, in [deg].
+    """
+
+    centre: np.ndarray
+    covariance: np.ndarray
+    rays: int
+    arc_deg: float
+
+
 class BlobMeasurement(NamedTuple):
     """A marker's outline centre measured from one blob.
 
@@ -86,6 +133,8 @@ class BlobMeasurement(NamedTuple):
         fill: Filled area over the predicted area (κ for a whole marker).
         arc_deg: Angle of the outline seen, in [deg] (360 for a whole marker).
         inliers: Outline points on the fitted outline.
+        edges: Rays whose true edge placed the centre (:func:`fit_edges`); 0 where the
+            outline alone did.
     """
 
     centre: np.ndarray
@@ -94,6 +143,7 @@ class BlobMeasurement(NamedTuple):
     fill: float
     arc_deg: float
     inliers: int
+    edges: int = 0
 
 
 def _outline(blob: Blob) -> tuple[np.ndarray, float] | None:
@@ -137,6 +187,7 @@ def measure_blob(
     image_size: tuple[int, int],
     kappa: float = 1.0,
     pixel_sigma: float = 0.5,
+    image: np.ndarray | None = None,
 ) -> BlobMeasurement | None:
     """Measures a marker's outline centre from a blob, or rejects the blob (module docstring).
 
@@ -147,10 +198,40 @@ def measure_blob(
         kappa: The marker's fill ratio in this view: segmented area over predicted area of a
             whole marker (shading at the rim can keep it below 1).
         pixel_sigma: Noise of a whole blob's centroid in [px] per coordinate.
+        image: (H, W, 3) uint8 frame the blob was segmented from; with it the centre is placed
+            on the image's true edges (:func:`fit_edges`), from the prediction, the blob's
+            measurement and its centroid, wherever the segmentation may miss the rim (a cut
+            blob, a whole one short of the marker's area, a blob whose outline fixes nothing).
 
     Returns:
         The :class:`BlobMeasurement`, or None if the blob measures nothing.
     """
+    measured = _measure_outline(blob, predicted, image_size, kappa, pixel_sigma)
+    if image is None or (measured is not None and measured.kind == "whole" and measured.fill >= EDGE_KAPPA):
+        return measured
+    if measured is None:
+        # The outline fixes no centre (its arc is ragged, or cut so that points of it stand
+        # outside every circle of the marker's size), but the image's edges may.
+        fill = blob_fill(blob, predicted)
+        if not MIN_FILL * kappa <= fill <= MAX_FILL:
+            return None
+        fit = fit_edges(image, predicted, blob, [predicted.centre, np.asarray(blob.centroid, float)])
+        if fit is None:
+            return None
+        return BlobMeasurement(fit.centre, fit.covariance + np.eye(2) * pixel_sigma**2, "cut", float(fill),
+                               fit.arc_deg, 0, fit.rays)
+    fit = fit_edges(image, predicted, blob, [predicted.centre, measured.centre,
+                                             np.asarray(blob.centroid, float)])
+    if fit is None or fit.arc_deg < (MIN_WHOLE_EDGE_ARC_DEG if measured.kind == "whole" else 0.0):
+        return measured
+    return measured._replace(centre=fit.centre, covariance=fit.covariance + np.eye(2) * pixel_sigma**2,
+                             edges=fit.rays)
+
+
+def _measure_outline(
+    blob: Blob, predicted: SphereImage, image_size: tuple[int, int], kappa: float, pixel_sigma: float
+) -> BlobMeasurement | None:
+    """:func:`measure_blob` from the blob's outline alone: whole (centroid) or cut (arc fit)."""
     got = _outline(blob)
     if got is None:
         return None
@@ -262,3 +343,158 @@ def _fit_arc(
     if inliers.sum() < MIN_ARC_POINTS or np.any(d > rho + outside_tol):
         return None
     return c, inliers, spread
+
+
+def _bilinear(image: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(n, 3) bilinear samples of an (h, w, 3) float image at (n, 2) points (x, y) in [px]."""
+    h, w = image.shape[:2]
+    x = np.clip(points[:, 0], 0.0, w - 1.001)
+    y = np.clip(points[:, 1], 0.0, h - 1.001)
+    xi, yi = x.astype(int), y.astype(int)
+    fx, fy = (x - xi)[:, None], (y - yi)[:, None]
+    top = image[yi, xi] * (1 - fx) + image[yi, xi + 1] * fx
+    bottom = image[yi + 1, xi] * (1 - fx) + image[yi + 1, xi + 1] * fx
+    return top * (1 - fy) + bottom * fy
+
+
+def fit_edges(
+    image: np.ndarray, predicted: SphereImage, blob: Blob, starts: list[np.ndarray]
+) -> EdgeFit | None:
+    """The centre of the predicted outline placed on the true edges of a marker's image.
+
+    Rays cross the outline (the predicted shape about a start centre) along its normals. Along
+    each, in linear light, a pixel is a mix p = a m̂ + β B of the marker's colour m̂ (its
+    blob's mean, any brightness a: shading darkens a sphere's rim but keeps its colour) and
+    the background B beyond the outline, so 1 − β is the marker's cover of the pixel whatever
+    the shading. Where B is too dark or too like the marker to unmix, the cover is the
+    brightness step from the marker 1.5 px inside. The edge is the outermost 50 % cover. The
+    centre then follows by least squares from the rays whose edges lie on the outline (an
+    occluder's or a shadow's boundary lies inside it and is left out), the radius fixed.
+
+    Args:
+        image: (H, W, 3) uint8 sRGB frame the blob was segmented from.
+        predicted: The marker's predicted image (its shape and size are used).
+        blob: The blob (its pixels give the marker's colour).
+        starts: Centres [px] to start from, the prediction first; the fit with the most rays
+            on its outline wins, unless a distinct one fits nearly as well (then the one
+            nearest the first start, its covariance widened by their scatter).
+
+    Returns:
+        The :class:`EdgeFit`, or None when too few rays, or too short an arc, show an edge.
+    """
+    S = predicted.shape
+    angles = np.arange(EDGE_RAYS) * (2 * math.pi / EDGE_RAYS)
+    u = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    normals = u @ np.linalg.inv(S)  # normals of the ellipse c + S u map by S⁻ᵀ
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    reach = predicted.extent() + 3.0 + _RAY_T[-1]
+    lo = np.min(starts, axis=0) - reach
+    hi = np.max(starts, axis=0) + reach
+    h, w = image.shape[:2]
+    x0, y0 = max(int(lo[0]), 0), max(int(lo[1]), 0)
+    x1, y1 = min(int(hi[0]) + 2, w), min(int(hi[1]) + 2, h)
+    if x1 - x0 < 2 or y1 - y0 < 2 or blob.mask is None:
+        return None
+    linear = SRGB_TO_LINEAR[image[y0:y1, x0:x1]]
+    bx0, by0, bx1, by1 = blob.bbox
+    colour = SRGB_TO_LINEAR[image[by0:by1, bx0:bx1]][blob.mask].mean(axis=0)
+    norm = float(np.linalg.norm(colour))
+    if norm <= 0:
+        return None
+    m_hat = colour / norm
+    offset = np.array([x0, y0], float)
+    fits: list[EdgeFit] = []
+    tried: list[np.ndarray] = []
+    for start in starts:
+        start = np.asarray(start, float)
+        if any(np.linalg.norm(start - t) < EDGE_START_MERGE for t in tried):
+            continue
+        tried.append(start)
+        fit = _fit_edges_from(linear, offset, (x1 - x0, y1 - y0), start, S, u, normals, m_hat)
+        if fit is not None:
+            fits.append(fit)
+    if not fits:
+        return None
+    most = max(f.rays for f in fits)
+    # Distinct outlines that fit nearly as well (a marker cut by two straight edges can pass
+    # for an arc): the one nearest the first start is taken, and the others' scatter about it
+    # joins its covariance, so the filter leans on the prediction and the other view.
+    rivals = [f for f in fits if f.rays >= EDGE_RIVAL_FRACTION * most]
+    best = max(rivals, key=lambda f: f.rays)
+    distinct = [f for f in rivals if np.linalg.norm(f.centre - best.centre) > EDGE_GATE]
+    if not distinct:
+        return best
+    prior = np.asarray(starts[0], float)
+    chosen = min(rivals, key=lambda f: float(np.linalg.norm(f.centre - prior)))
+    spread = np.mean([np.outer(f.centre - chosen.centre, f.centre - chosen.centre) for f in rivals], axis=0)
+    return chosen._replace(covariance=chosen.covariance + spread)
+
+
+def _ray_edges(linear: np.ndarray, offset: np.ndarray, size: tuple[int, int], centre: np.ndarray,
+               S: np.ndarray, u: np.ndarray, normals: np.ndarray, m_hat: np.ndarray) -> np.ndarray:
+    """(rays,) offset [px] of the edge along each ray's normal from the outline about ``centre``
+    (NaN: no edge, or the ray leaves the image)."""
+    points = (centre + u @ S.T)[:, None, :] + _RAY_T[None, :, None] * normals[:, None, :]
+    flat = points.reshape(-1, 2) - offset
+    w, h = size
+    inside = ((flat[:, 0] >= 0) & (flat[:, 1] >= 0) & (flat[:, 0] <= w - 1) & (flat[:, 1] <= h - 1))
+    profile = _bilinear(linear, flat).reshape(len(u), len(_RAY_T), 3)
+    B = profile[:, -_BACKGROUND_SAMPLES:].mean(axis=1)
+    bb = np.einsum("nk,nk->n", B, B)
+    mb = B @ m_hat
+    det = bb - mb * mb  # Gram determinant of (m̂, B), |m̂| = 1
+    pm = profile @ m_hat
+    pb = np.einsum("ntk,nk->nt", profile, B)
+    cover_mix = 1.0 - (pb - mb[:, None] * pm) / np.maximum(det, 1e-12)[:, None]
+    step = profile[:, _INSIDE_SAMPLE] - B
+    contrast = np.einsum("nk,nk->n", step, step)
+    cover_step = (np.einsum("ntk,nk->nt", profile - B[:, None], step) / np.maximum(contrast, 1e-12)[:, None])
+    unmix = (bb >= UNMIX_FLOOR**2) & (det >= UNMIX_MIN_SIN**2 * bb)
+    cover = np.where(unmix[:, None], cover_mix, cover_step)
+    usable = unmix | ((bb < UNMIX_FLOOR**2) & (contrast >= STEP_MIN_CONTRAST**2))
+    usable &= inside.reshape(len(u), len(_RAY_T)).all(axis=1)
+    # The outermost fall of the cover through 50 %, interpolated.
+    cross = (cover[:, :-1] >= 0.5) & (cover[:, 1:] < 0.5)
+    last = cross.shape[1] - 1 - np.argmax(cross[:, ::-1], axis=1)
+    rows = np.arange(len(u))
+    a, b = cover[rows, last], cover[rows, last + 1]
+    t = _RAY_T[last] + (a - 0.5) / np.maximum(a - b, 1e-12) * (_RAY_T[1] - _RAY_T[0])
+    return np.where(usable & cross.any(axis=1), t, np.nan)
+
+
+def _fit_edges_from(linear: np.ndarray, offset: np.ndarray, size: tuple[int, int], start: np.ndarray,
+                    S: np.ndarray, u: np.ndarray, normals: np.ndarray, m_hat: np.ndarray) -> EdgeFit | None:
+    """:func:`fit_edges` from one start: two rounds of rays, each a robust least-squares fit of
+    the centre's shift (the edge offsets t ≈ n · δc)."""
+    centre = start.copy()
+    gate = EDGE_START_GATE
+    on = np.zeros(len(u), bool)
+    for _ in range(2):
+        t = _ray_edges(linear, offset, size, centre, S, u, normals, m_hat)
+        on = np.isfinite(t) & (np.abs(np.nan_to_num(t, nan=1e9)) <= gate)
+        shift = np.zeros(2)
+        for _ in range(4):
+            if on.sum() < MIN_EDGE_RAYS:
+                return None
+            A = normals[on]
+            shift = np.linalg.lstsq(A, t[on], rcond=None)[0]
+            kept = on & (np.abs(np.nan_to_num(t - normals @ shift, nan=1e9)) <= EDGE_GATE)
+            if (kept == on).all():
+                break
+            on = kept
+        if on.sum() < MIN_EDGE_RAYS:
+            return None
+        centre = centre + shift
+        gate = EDGE_GATE
+    residual = (t - normals @ shift)[on]
+    gaps = np.diff(np.concatenate([np.flatnonzero(on), [np.flatnonzero(on)[0] + len(u)]]))
+    arc_deg = 360.0 * (1.0 - (gaps.max() - 1) / len(u))
+    if arc_deg < MIN_EDGE_ARC_DEG:
+        return None
+    A = normals[on]
+    info_inv = np.linalg.inv(A.T @ A)
+    sigma2 = max(float(np.mean(residual**2)) * len(residual) / max(len(residual) - 2, 1), EDGE_SIGMA_FLOOR**2)
+    g = -info_inv @ A.sum(axis=0)  # the centre's shift per pixel of radius error
+    radius = math.sqrt(abs(float(np.linalg.det(S))))
+    covariance = sigma2 * info_inv + (RADIUS_SIGMA * radius) ** 2 * np.outer(g, g)
+    return EdgeFit(centre, covariance, int(on.sum()), arc_deg)
