@@ -10,6 +10,7 @@ __version__ = "0.1.0"
 
 from .demo import DemoReader as DemoReader
 from .errors import CalibrationError as CalibrationError
+from .errors import ContractError as ContractError
 from .errors import DatasetError as DatasetError
 from .errors import GeometryError as GeometryError
 from .errors import OutputExistsError as OutputExistsError
