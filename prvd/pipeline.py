@@ -166,17 +166,22 @@ def learn_to_folder(
         plot_speed_profile(learned, tmp / "speed.png")
         written = sorted(p.name for p in tmp.iterdir())
         if out.exists():
-            # check_folder made sure that every entry here is prvd's.
-            stale = [out / entry for entry in LEARN_OUTPUTS if (out / entry).exists()]
+            # check_folder made sure that every entry here is prvd's. Each new file replaces
+            # its old version in one rename, so no moment leaves a result missing or half there.
+            for name in written:
+                if (out / name).is_dir():
+                    shutil.rmtree(out / name)
+                elif (tmp / name).is_dir() and (out / name).exists():
+                    (out / name).unlink()
+                (tmp / name).replace(out / name)
+            tmp.rmdir()
+            stale = [out / e for e in LEARN_OUTPUTS if e not in written and (out / e).exists()]
             for p in stale:
                 if p.is_dir():
                     shutil.rmtree(p)
                 else:
                     p.unlink()
-            forget_outputs(p for p in stale if p.name not in written)
-            for name in written:
-                (tmp / name).rename(out / name)
-            tmp.rmdir()
+            forget_outputs(stale)
         else:
             tmp.rename(out)
         record_outputs("learn", [out / name for name in written])

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from prvd.cli import main
-from prvd.command import MANIFEST, is_prvd_output, record_outputs
+from prvd.command import MANIFEST, is_prvd_output, read_manifest, record_outputs
 from prvd.sim import StereoRigSpec, generate_demos
 
 # Learning from truth needs no image detail: 64x48 at 10 Hz keeps a demo to a few hundred
@@ -324,10 +324,14 @@ def test_learn_overwrite_keeps_other_prvd_outputs(tiny_set, learned, tmp_path):
     out = _copy(learned, tmp_path / "learn")
     (out / "report.json").write_text('{"success": true}\n')
     record_outputs("execute", [out / "report.json"])  # prvd's, but not learn's
+    (out / "tracks").mkdir()
+    (out / "tracks" / "demo_000.npz").write_bytes(b"tracks of an earlier vision run")
+    record_outputs("learn", [out / "tracks"])
     report = (out / "report.json").read_bytes()
     old_program = (out / "program.prvd").stat().st_ino
     assert main(["learn", str(tiny_set), "--out", str(out), "--overwrite", "-q"]) == 0
     assert (out / "program.prvd").stat().st_ino != old_program  # replaced
+    assert not (out / "tracks").exists() and "tracks" not in read_manifest(out)  # learn's, stale: gone
     assert (out / "report.json").read_bytes() == report  # left alone
     for name in ("program.prvd", "path.npz", "learn.json", "report.json"):
         assert is_prvd_output(out / name), name
