@@ -318,8 +318,10 @@ class Lens:
         # Where each distorted pixel's centre lies on the canvas [canvas px].
         self.map_x = self.f * xy[..., 0] + ccx
         self.map_y = self.f * xy[..., 1] + ccy
-        self._maps = cv2.convertMaps(self.map_x.astype(np.float32), self.map_y.astype(np.float32),
-                                     cv2.CV_16SC2)
+        # Float maps sample at the exact points (fixed-point CV_16SC2 maps round them to 1/32 px,
+        # moving a sharp edge's light by up to 0.024 of full scale) and remap a 640x480 view
+        # faster: 1.9 against 2.3 ms, interleaved on one core.
+        self._maps = (self.map_x.astype(np.float32), self.map_y.astype(np.float32))
 
     @property
     def canvas_fovy_deg(self) -> float:
