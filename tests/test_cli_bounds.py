@@ -178,6 +178,21 @@ def test_execute_reports_an_unreachable_pose_as_the_program_writes_it(tmp_path, 
     assert [p.name for p in tmp_path.iterdir()] == ["p.prvd"]
 
 
+def test_execute_names_the_line_and_arm_of_a_planning_failure(tmp_path, capsys, monkeypatch):
+    """A failure of mink's QP (no pose to show) is told at the program's line, on the arm."""
+    from prvd.robot import RobotError, planner
+
+    def failing_ik(self, q, p, R, command):
+        raise RobotError(f"{self.where} command {command + 1}: IK of ur5e_ik: NoSolutionFound at q = [0]")
+
+    monkeypatch.setattr(planner.Planner, "ik", failing_ik)
+    path = _program(tmp_path, PROGRAM)
+    assert main(["execute", str(path), "--out", str(tmp_path / "r.json")]) == 2
+    assert capsys.readouterr().err == (f"prvd execute: error: {path}:2: MOVE: IK of ur5e: NoSolutionFound at "
+                                       "q = [0]\n")
+    assert [p.name for p in tmp_path.iterdir()] == ["p.prvd"]
+
+
 def test_execute_refuses_a_program_longer_than_it_simulates(tmp_path, capsys):
     # 0.2 m at 0.1 mm/s: 2000 s, beyond what an execution simulates.
     path = _program(tmp_path, "MOVE 0.4 0 0.3 180 0 90\nSPEED 0.0001\nMOVES 0.4 0 0.1 180 0 90\n")

@@ -150,6 +150,13 @@ def _as_written(exc: UnreachablePose, program: Program, motion, robot: str, wher
                            line=line)
 
 
+def _location(program: Program, k: int, where: str) -> str:
+    """``program.prvd:7`` for command ``k`` (0-based) of a parsed program, else ``WHERE command 8``."""
+    if program.lines and program.source is not None:
+        return f"{program.source}:{program.lines[k]}"
+    return f"{where} {program.location(k)}"
+
+
 def _check_duration(program: Program, motions, where: str) -> None:
     """Refuses a program whose SPEEDs and DELAYs alone last longer than ``MAX_EXECUTION_TIME``.
 
@@ -173,10 +180,8 @@ def _check_duration(program: Program, motions, where: str) -> None:
             previous = m.target.position
         if total > MAX_EXECUTION_TIME:
             k = m.command
-            at = (f"{program.source}:{program.lines[k]}" if program.lines and program.source is not None
-                  else f"{where} {program.location(k)}")
-            raise RobotError(f"{at}: the program runs at least {total:.0f} s up to this "
-                             f"{program.commands[k].keyword} at its SPEEDs and DELAYs, longer than the "
+            raise RobotError(f"{_location(program, k, where)}: the program runs at least {total:.0f} s up to "
+                             f"this {program.commands[k].keyword} at its SPEEDs and DELAYs, longer than the "
                              f"{MAX_EXECUTION_TIME:.0f} s an execution simulates; raise the SPEED or "
                              "shorten the DELAYs")
 
@@ -275,6 +280,10 @@ def execute_program(
             q, pose, gripper, k = _plan(planner, chunks, motions, k, q, pose, gripper, stroke)
         except UnreachablePose as exc:
             raise _as_written(exc, program, m, robot, where) from None
+        except RobotError as exc:  # the planner names "WHERE command N" and the IK model "ROBOT_ik"
+            text = str(exc).replace(f"{where} command {m.command + 1}: ", "").replace(f"{robot}_ik", robot)
+            raise RobotError(f"{_location(program, m.command, where)}: "
+                             f"{program.commands[m.command].keyword}: {text}") from None
 
     # Physics.
     rng = np.random.default_rng(seed)
