@@ -382,6 +382,41 @@ def test_interrupted_generate_leaves_no_folder_it_made(tmp_path, monkeypatch, ca
     assert list(tmp_path.iterdir()) == []  # runs/ and runs/set were made by the command: gone
 
 
+def test_interrupted_run_in_generation_leaves_no_folder_it_made(tmp_path, monkeypatch):
+    seen = _interrupt_generation(monkeypatch)
+    assert main(_run(tmp_path / "runs" / "run")) == 130
+    assert seen == [True] and list(tmp_path.iterdir()) == []
+
+
+def _corrupt_truth(tmp, s):
+    demo = _copy(s / "demo_000", tmp / "set" / "demo_000")
+    (demo / "truth.npz").write_bytes(b"PK not an npz")
+    return ["learn", str(tmp / "set"), "--out", str(tmp / "runs" / "learn"), "-q"]
+
+
+def _unreachable_program(tmp, s):
+    (tmp / "far.prvd").write_text("PROGRAM far\nMOVE 3 0 0.3 0 90 0\n")
+    return ["execute", str(tmp / "far.prvd"), "--out", str(tmp / "runs" / "r.json"), "--video",
+            str(tmp / "films" / "far.mp4"), "-q"]
+
+
+def _corrupt_frame(tmp, s):
+    demo = _copy(s / "demo_000", tmp / "demo")
+    (demo / "left" / "000000.png").write_bytes(b"\x89PNG not an image")
+    return ["track", str(demo), "--out", str(tmp / "runs" / "t.npz"), "--video", str(tmp / "films" / "o.mp4"),
+            "-q"]
+
+
+@pytest.mark.parametrize("make", [_corrupt_truth, _unreachable_program, _corrupt_frame],
+                         ids=lambda f: f.__name__[1:])
+def test_failures_during_the_work_leave_no_folder_they_made(make, tiny_set, tmp_path, capsys):
+    argv = make(tmp_path, tiny_set)
+    before = _tree(tmp_path)
+    assert main(argv) == 2
+    assert capsys.readouterr().err.startswith(f"prvd {argv[0]}: error:")
+    assert _tree(tmp_path) == before  # no runs/ or films/ left behind, nothing else touched
+
+
 def test_interrupted_generate_overwrite_keeps_the_old_demo(tiny_set, tmp_path, monkeypatch):
     out = _copy(tiny_set, tmp_path / "set")
     before = _tree(out)
