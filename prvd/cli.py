@@ -577,7 +577,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    """Runs ``prvd`` on ``argv``; returns the exit status (2 for a usage error, which argparse
+    reports as ``prvd CMD: error: ...``; 0 after ``--help`` or ``--version``)."""
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # argparse exits; the status is the result, as for a command
+        return exc.code if isinstance(exc.code, int) else 2
     return run_command(args._command, args)
 
 

@@ -83,9 +83,7 @@ def test_out_of_bounds_option_exits_2_naming_the_option_and_range(tmp_path, caps
             given = [option, value, *["0"] * (nargs - 1)]
         else:
             given = [f"{option}={value}"]
-        with pytest.raises(SystemExit) as info:
-            main([command, *required, *given])
-        assert info.value.code == 2
+        assert main([command, *required, *given]) == 2
         err = capsys.readouterr().err.strip().splitlines()[-1]
         assert err.startswith(f"prvd {command}: error: argument {option}: {value}"), err
         assert f"valid: {bounds.range}" in err, err
@@ -121,9 +119,7 @@ def test_issue_cases_exit_2_before_any_work(tmp_path, capsys, argv, message):
     argv = [str(tmp_path / a) if a in ("DEMO", "P") else a for a in argv]
     if argv[0] != "export" and "--out" not in argv:
         argv += ["--out", str(tmp_path / "out")]
-    with pytest.raises(SystemExit) as info:
-        main(argv)
-    assert info.value.code == 2
+    assert main(argv) == 2
     assert f"prvd {argv[0]}: error: {message}" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
 

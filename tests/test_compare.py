@@ -123,5 +123,5 @@ def test_bad_methods_and_frames_give_an_error_and_no_output(tiny_demo, tmp_path,
     assert main(["compare-clustering", str(tiny_demo), "--methods", "hos,kmeans", "--out", str(out)]) == 2
     assert "unknown clustering method 'kmeans'" in capsys.readouterr().err
     assert main(["compare-clustering", str(tiny_demo), "--frames", "0", "--out", str(out)]) == 2
-    assert "--frames 0" in capsys.readouterr().err
+    assert "argument --frames: 0 is below 1" in capsys.readouterr().err
     assert not out.exists()

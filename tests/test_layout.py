@@ -214,7 +214,7 @@ def test_bad_layout_requests_are_refused(drawn_set, tmp_path, capsys):
             generate_demos("pick_place", demos=1, out=tmp_path / "d", layout_seed=bad, progress=False)
     assert not (tmp_path / "d").exists()
     assert main(["generate", "--out", str(tmp_path / "g"), "--layout-seed", "-2", "-q"]) == 2
-    assert "layout_seed" in capsys.readouterr().err and not (tmp_path / "g").exists()
+    assert "--layout-seed: -2 is below 0" in capsys.readouterr().err and not (tmp_path / "g").exists()
     program = tmp_path / "p.prvd"
     program.write_text("PROGRAM p\nOPEN 0.05\n")
     out = tmp_path / "r.json"
