@@ -397,6 +397,9 @@ def _write_demo(
             record_visibility(centre, labels, windows, area, minor)
             labelled[centre] = labels
         for k, w in samples:
+            if len(offsets) == 1:  # the frame's one render: a worker linearises it
+                exposures[k] = list(rgbs)
+                continue
             light = [to_linear(rgb) for rgb in rgbs]
             if k not in exposures:
                 exposures[k] = [x * np.float32(w) if w != 1 else x for x in light]
@@ -482,9 +485,11 @@ def _write_demo(
 
 
 def _developer(total: np.ndarray, lens: Lens | None, sensor: Sensor, frame: int) -> Callable[[], np.ndarray]:
-    """The work that turns a frame's linear light into the camera's 8-bit image."""
+    """The work that turns a frame's light (linear float32, or its one uint8 render) into the
+    camera's 8-bit image."""
     def develop() -> np.ndarray:
-        return sensor.capture(total if lens is None else lens.warp(total), frame)
+        light = to_linear(total) if total.dtype == np.uint8 else total
+        return sensor.capture(light if lens is None else lens.warp(light), frame)
     return develop
 
 
