@@ -677,14 +677,28 @@ class HOSClustering(ColourClusterer):
         self._estimate_moments(X, w, labels, misfit, None)
         self.n_iter_ = self.n_outer_ = 0
 
+        # The centroids of the last few partitions: the convergence test's "after" is the next
+        # Step III's centroids, and its "before" the last one's unless a cluster was empty (only
+        # then does the misfit, which re-seeds it, matter).
+        recent: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+
+        def centroids(partition: np.ndarray, misfits: np.ndarray) -> np.ndarray:
+            for lab, mis, centres, counts in recent:
+                if lab is partition and (mis is misfits or counts.all()):
+                    return centres
+            centres, counts = _centroids(X, w, partition, c, misfits)
+            recent.append((partition, misfits, centres, counts))
+            del recent[:-3]
+            return centres
+
         def unchanged(new: np.ndarray, old: np.ndarray) -> bool:
             moved = new != old
             if not moved.any():
                 return True
             if self.tol == 0.0:
                 return False
-            before, _ = _centroids(X, w, old, c, misfit)
-            after, _ = _centroids(X, w, new, c, misfit)
+            before = centroids(old, misfit)
+            after = centroids(new, misfit)
             return float(np.max(np.abs(after - before))) <= self.tol
 
         while self.n_outer_ < self.max_outer:
@@ -697,7 +711,7 @@ class HOSClustering(ColourClusterer):
             states = [(labels, misfit)]
             for step in range(1, self.max_iter + 1):
                 # Step III (covariances and coefficients stay fixed in the inner loop).
-                self.centers_, _ = _centroids(X, w, labels, c, misfit)
+                self.centers_ = centroids(labels, misfit)
                 self._expand()
                 # Step IV.
                 new, misfit = self._assign(X, monomials)
