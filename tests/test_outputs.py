@@ -187,6 +187,13 @@ def _case_track_over_user_csv(tmp, s, lr):
     return ["track", str(d), "-q"], "tracks.csv"
 
 
+def _case_track_over_symlinked_tracks(tmp, s, lr):
+    d = _demo(tmp, s)
+    (tmp / "mine.npz").write_bytes(b"my own array")
+    (d / "tracks.npz").symlink_to(tmp / "mine.npz")
+    return ["track", str(d), "-q"], "symbolic link"
+
+
 def _case_track_video_format(tmp, s, lr):
     d = _demo(tmp, s)
     return ["track", str(d), "--video", str(tmp / "overlay.avi"), "-q"], "overlay.avi"
@@ -233,6 +240,13 @@ def _case_execute_video_over_user_mp4(tmp, s, lr):
     p = _program(tmp)
     (tmp / "film.mp4").write_bytes(b"my film")
     return ["execute", str(p), "--video", str(tmp / "film.mp4"), "-q"], "film.mp4"
+
+
+def _case_execute_over_symlinked_report(tmp, s, lr):
+    p = _program(tmp)
+    (tmp / "mine.json").write_text('{"mine": true}')
+    (tmp / "report.json").symlink_to(tmp / "mine.json")
+    return ["execute", str(p), "-q"], "symbolic link"
 
 
 def _case_execute_over_learned_path(tmp, s, lr):
