@@ -186,10 +186,13 @@ def _distinct_colours(X: np.ndarray, bin_levels: int = 1) -> tuple[np.ndarray, n
         (U, 3) colours, (U,) counts (float) and (N,) index into the U colours.
     """
     n = len(X)
-    if n == 0 or X.min() < 0 or X.max() > 255 or not np.array_equal(X, np.floor(X)):
+    if n == 0 or X.min() < 0 or X.max() > 255:
+        return X, np.ones(n), np.arange(n)
+    levels = X.astype(np.int32)
+    if not np.array_equal(levels, X):  # not integer colours
         return X, np.ones(n), np.arange(n)
     shift = int(bin_levels).bit_length() - 1
-    q = X.astype(np.int32) >> shift
+    q = levels >> shift
     bits = 8 - shift
     code = (q[:, 0] << (2 * bits)) | (q[:, 1] << bits) | q[:, 2]
     if bits <= _TABLE_BITS and n >= _TABLE_MIN_PIXELS:
