@@ -25,7 +25,7 @@ from prvd.sim.conditions import (
     load_conditions,
     planckian_xy,
 )
-from prvd.sim.sensor import Lens, Sensor, srgb_slope, to_linear
+from prvd.sim.sensor import Lens, Sensor, srgb_slope, to_linear, vignetting_map
 
 SMALL = StereoRigSpec(width=160, height=120)
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -90,6 +90,29 @@ def test_noise_variance_of_a_flat_patch_is_the_predicted_one():
     quiet = Sensor(CameraConditions(full_well_e=4000.0, gain=2.0), 320, 240, (159.5, 119.5), 1, 0)
     ratio = (loud.capture(_flat(128), 0).var() - 1 / 12) / (quiet.capture(_flat(128), 0).var() - 1 / 12)
     assert ratio == pytest.approx(4.0, rel=0.05)
+
+
+def test_the_camera_model_develops_what_its_formula_says():
+    # 72 rows: two whole blocks of BLOCK_ROWS and a short one, so a misaligned block would show.
+    w, h, centre = 96, 72, (47.5, 35.5)
+    camera = CameraConditions(exposure_ev=0.3, gain=2.0, full_well_e=8000.0, read_noise_e=5.0, wb_red=0.9,
+                              wb_blue=1.1, vignetting=0.3)
+    sensor = Sensor(camera, w, h, centre, seed=3, index=1)
+    rgb = np.random.default_rng(2).integers(0, 256, (h, w, 3), dtype=np.uint8)
+    out = sensor.capture(to_linear(rgb), frame=5).astype(int)
+    # The module's steps in float64: vignetting and exposure, noise, clipping, white balance,
+    # clipping, sRGB encoding (IEC 61966-2-1) and rounding.
+    light = to_linear(rgb).astype(float) * vignetting_map(w, h, centre, 0.3)[..., None] * 2.0**0.3
+    light = light + sensor.noise_sigma(light) * sensor.normal(5, light.shape)
+    light = np.clip(np.minimum(light, 1.0) * np.array([0.9, 1.0, 1.1]), 0.0, 1.0)
+    srgb = np.where(light <= 0.0031308, 12.92 * light, 1.055 * light ** (1 / 2.4) - 0.055)
+    expected = np.round(255.0 * srgb)
+    # The camera rounds light to a 16-bit grid before encoding: half a step (0.5/65535) moves a
+    # value by at most 255 * 12.92 * 0.5 / 65535 = 0.025 levels, so at most 2.5 % of the values
+    # can round to the neighbouring level, and none further.
+    diff = np.abs(out - expected)
+    assert diff.max() <= 1
+    assert np.mean(diff > 0) < 0.025
 
 
 def test_noise_is_drawn_per_camera_and_frame_from_the_seed():
