@@ -222,7 +222,15 @@ def _demo_digest(folder: Path) -> dict[str, str]:
 
 
 def _not_ours(path: Path, manifest: dict[str, dict] | None = None) -> str | None:
-    """Why ``path`` is not something prvd wrote (for a message), or None if prvd wrote it."""
+    """Why ``path`` is not something prvd wrote (for a message), or None if prvd wrote it.
+    What cannot be read (no permission) is not prvd's to replace."""
+    try:
+        return _why_not_ours(path, manifest)
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror or exc})"
+
+
+def _why_not_ours(path: Path, manifest: dict[str, dict] | None) -> str | None:
     if manifest is None:
         manifest = read_manifest(path.parent)
     entry = manifest.get(path.name)
