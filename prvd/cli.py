@@ -200,8 +200,10 @@ def _track(args: argparse.Namespace, console: Console) -> int:
         overlay_frames = overlay.frames if overlay is not None else 0
         if overlay is not None:
             overlay.close()  # before write_atomic moves the file into place
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tracks.save(out)
+    # Both files are complete before either is renamed into place: never a new npz beside an old CSV.
+    with write_atomic(out) as npz, write_atomic(out.with_suffix(".csv")) as csv:
+        tracks.save(npz, csv=False)
+        csv.write_text(tracks.to_csv())
     F = len(tracks.time)
     console.say(f"{out} (+ .csv): {F} frames, {F / wall:.1f} stereo frames/s, method {args.method}")
     if video is not None:

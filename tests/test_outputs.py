@@ -537,3 +537,32 @@ def test_interrupted_track_leaves_no_partial_overlay(trackable_demo, tmp_path, m
     assert main(["track", str(demo), "--video", str(tmp_path / "films" / "overlay.mp4"), "-q"]) == 130
     assert seen == [[".overlay.mp4.partial.mp4"]]
     assert _tree(demo) == before and sorted(p.name for p in tmp_path.iterdir()) == ["demo"]
+
+
+def test_interrupted_track_keeps_the_old_tracks_pair(tiny_set, tmp_path, monkeypatch):
+    """Ctrl-C while the CSV is being written: the npz beside it is not replaced either."""
+    import numpy as np
+
+    import prvd.vision.tracker as tracker
+    from prvd.demo import DemoReader
+    from prvd.tracks import Tracks
+
+    demo = _copy(tiny_set / "demo_000", tmp_path / "demo")
+    (demo / "tracks.npz").write_bytes(b"an earlier run's tracks")
+    (demo / "tracks.csv").write_text("frame,time,marker,x,y,z,status\n")
+    record_outputs("track", [demo / "tracks.npz", demo / "tracks.csv"])
+    before = _tree(demo)
+    truth = DemoReader(demo).truth()
+    F, M = truth["markers"].shape[:2]
+    tracks = Tracks(time=truth["time"], marker_names=truth["marker_names"], position=truth["markers"],
+                    status=np.zeros((F, M), np.uint8),
+                    covariance=np.broadcast_to(1e-6 * np.eye(3), (F, M, 3, 3)))
+
+    def to_csv(self):
+        assert any(".tracks.npz.partial" in p.name for p in demo.iterdir())  # the new npz is complete
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(tracker, "track_demo", lambda *args, **kwargs: tracks)
+    monkeypatch.setattr(Tracks, "to_csv", to_csv)
+    assert main(["track", str(demo), "-q"]) == 130
+    assert _tree(demo) == before
