@@ -280,10 +280,9 @@ def _compare(args: argparse.Namespace, console: Console) -> int:
                                                     on_demo=advance)
     for condition, (scores, figure) in results.items():
         table, image = (out / f for f in condition_files(condition))
-        with write_atomic(table) as tmp:
-            write_scores_csv(scores, tmp)
-        with write_atomic(image) as tmp:
-            save_figure(figure, methods, tmp)
+        with write_atomic(table) as csv, write_atomic(image) as png:  # a table beside its own figure
+            write_scores_csv(scores, csv)
+            save_figure(figure, methods, png)
         print(f"{condition}: {len(groups[condition])} demos, {args.frames} frames each, both views")
         print(format_table(scores))
         print(f"wrote {table} and {image}\n")
