@@ -11,9 +11,10 @@ from prvd.cli import main
 from prvd.demo import DemoReader, frame_name
 from prvd.errors import CalibrationError, DatasetError
 from prvd.sim import StereoRigSpec, generate_demo
-from prvd.tracks import MEASURED_ONE, PREDICTED, Tracks
+from prvd.tracks import LOST, MEASURED_ONE, PREDICTED, Tracks
 from prvd.vision import TrackerConfig, oracle_floor, track_demo, track_error
-from prvd.vision.tracker import UnknownMarkerColour
+from prvd.vision.coherence import MIN_SPAN, SHAPE_MIN_SAMPLES, SHAPE_TOLERANCE, HandShape
+from prvd.vision.tracker import CONFIRM_FRAMES, UnknownMarkerColour
 
 GLOVE_RGB = (41, 41, 43)  # the glove's charcoal, as rendered in shade
 
@@ -194,3 +195,94 @@ def test_track_command_writes_tracks_and_scores(demo_set, tmp_path, capsys):
     assert out.is_file() and out.with_suffix(".csv").is_file()
     assert "oracle floor" in printed and "RMS" in printed
     assert not list(out.parent.glob(".*partial"))
+
+
+def _hand_at(t: float) -> np.ndarray:
+    """(5, 3) markers of a synthetic hand at time t [s]: travelling at 0.4 m/s along x, the
+    index fingertip closing on the thumb at 0.1 m/s for 0.3 s (a grasp)."""
+    offsets = np.array([[0.0, -0.09, 0.0], [0.0, 0.0, 0.0], [0.0, 0.028, 0.0], [0.0, 0.05, 0.0],
+                        [-0.16, 0.0, 0.03]])
+    offsets[1, 1] -= 0.1 * min(t, 0.3)
+    return offsets + np.array([0.4 * t, 0.0, 0.3])
+
+
+def _frames_to_shed(shape: HandShape, dt: float, limit: int = 60) -> int:
+    """Learns the synthetic hand for 30 frames (asserting that no true marker ever leaves its
+    ranges), then leaves the ring marker's track on a still object: frames until the ring's
+    distances to most of the others are out of their ranges."""
+    every = np.ones(5, bool)
+    for k in range(30):
+        p = _hand_at(k * dt)
+        if k >= SHAPE_MIN_SAMPLES:
+            for m in range(5):
+                others = np.array([n for n in range(5) if n != m])
+                assert shape.violations(m, p[m], others, p[others]) == (0, 4), (k, m)
+        shape.learn(p, every)
+    ring, others = 3, np.array([0, 1, 2, 4])
+    left = _hand_at(30 * dt)[ring]
+    for frames, k in enumerate(range(30, 30 + limit)):
+        p = _hand_at(k * dt)
+        p[ring] = left
+        bad, known = shape.violations(ring, left, others, p[others])
+        if 2 * bad > known:
+            return frames
+        shape.learn(p, every)
+    return limit
+
+
+def test_hand_shape_keeps_the_glove_and_sheds_an_object_left_behind():
+    """Ranges learned while the hand travels at 0.4 m/s and grasps (the index closing 30 mm
+    on the thumb) hold every true marker. An object that the ring marker's track took, left
+    behind, is out of its ranges before the hand has travelled a hand's span and the
+    tolerance from it, because a range widens no faster than SHAPE_RATE; ranges that widen
+    freely would follow it for ever."""
+    dt = 1 / 30
+    frames = _frames_to_shed(HandShape(5, dt), dt)
+    assert frames * dt * 0.4 <= MIN_SPAN + SHAPE_TOLERANCE, frames
+    assert _frames_to_shed(HandShape(5, dt, rate=np.inf), dt) == 60
+    # And an object a hand's span from the hand is refused outright.
+    p = _hand_at(1.0)
+    ring, others = 3, np.array([0, 1, 2, 4])
+    far = p[0] + np.array([0.0, -(MIN_SPAN + SHAPE_TOLERANCE) - 0.05, 0.0])
+    assert HandShape(5, dt).coherent(ring, far, others, p[others])  # nothing learned: no constraint
+    shape = HandShape(5, dt)
+    for k in range(SHAPE_MIN_SAMPLES):
+        shape.learn(_hand_at(k * dt), np.ones(5, bool))
+    assert shape.coherent(ring, p[ring], others, p[others])
+    assert not shape.coherent(ring, far, others, p[others])
+
+
+def test_a_lone_marker_coloured_ball_restarts_nothing(demo_set, tmp_path):
+    """Every marker is hidden for 15 frames (1 s), long enough for all to be lost, while a
+    ball of the thumb's rendered colour and size lies on the table 12 cm from the hand: a lone
+    blob of a marker's colour is no hand, so nothing is measured until the glove shows again,
+    and then the tracks restart on the markers themselves."""
+    src = DemoReader(demo_set[2])
+    m = src.markers.index("thumb")
+    truth = src.truth()
+    demo = _copy(src.path, tmp_path / "lone")
+    first = next(demo.frames(demo.cameras[0]))
+    colour = tuple(int(c) for c in np.median(first[demo.mask(demo.cameras[0], 0) == m + 1], axis=0))
+    spot = truth["markers"][0, m] * np.array([1.0, 1.0, 0.0]) + np.array([0.12, 0.0, 0.012])
+    gap = range(30, 45)
+
+    def paint(rgb, cam, k):
+        c = demo.rig.camera(cam)
+        u, v = c.project(spot)
+        cv2.circle(rgb, (int(round(u)), int(round(v))), int(round(c.K[0, 0] * 0.01 / c.to_camera(spot)[2])),
+                   colour, -1)
+        if k in gap:
+            hide = cv2.dilate((demo.mask(cam, k) > 0).astype(np.uint8), np.ones((5, 5), np.uint8))
+            rgb[hide.astype(bool)] = GLOVE_RGB
+
+    _paint(demo, range(demo.n_frames), paint)
+    tracks = track_demo(demo)
+    assert (tracks.status[list(gap)[-5:]] == LOST).all(), tracks.status[list(gap)]  # all lost
+    measured = tracks.status <= MEASURED_ONE
+    assert not measured[list(gap)].any()
+    err = np.linalg.norm(tracks.position[measured[:, m], m] - truth["markers"][measured[:, m], m], axis=1)
+    # 12 cm from the ball: a frame taken from it is 100+ mm off; the thumb's own frames are
+    # within the 640x480 rig's depth floor (test_all_markers_tracked_at_the_oracle_floor).
+    assert err.max() < 0.01, err.max()
+    after = measured[gap.stop + CONFIRM_FRAMES + 5 :]
+    assert after.mean() > 0.9, after.mean(axis=0)

@@ -22,6 +22,15 @@ other view, and one outside both is predicted or lost, never measured. No measur
 an occlusion: the prediction is kept (status 2) until the position uncertainty grows past a
 bound, then the marker is lost (status 3) and searched for in the whole frame.
 
+The hand (:class:`prvd.vision.coherence.HandShape`): the range of each pair of markers'
+distance is learned from the frames where both are measured in both views. A lost marker is
+searched for only while other markers are measured in both views, and a candidate must fit
+their ranges; when every marker is lost, tracks restart only from at least
+``MIN_START_MARKERS`` candidates that fit the hand together. A restarted track is reported
+lost until ``CONFIRM_FRAMES`` more frames have measured it in both views on the hand. A
+track whose distances to most of the other markers leave their ranges (it took an object of
+its colour, and the hand moved on) is dropped: a doubtful marker is lost, not measured.
+
 Colours: a marker whose colour the first frames do not show (the marker is out of view, or
 markers.json names a colour no marker on the glove has) is *absent* from the colour model
 (:mod:`prvd.vision.colour_model`) and is not searched for; every ``probe_interval`` frames
@@ -48,7 +57,7 @@ from ..errors import DatasetError
 from ..rig import Camera
 from ..tracks import LOST, MEASURED_BOTH, MEASURED_ONE, PREDICTED, Tracks
 from .blobs import Blob, Window, find_blobs
-from .coherence import deviation
+from .coherence import HandShape, deviation
 from .colour_model import NEAR_NOMINAL, MarkerColourModel
 from .frame_report import FrameReport, MarkerView, nothing_seen
 from .iekf import StereoIEKF
@@ -86,6 +95,13 @@ SEARCH_MIN_AREA = 12
 SEARCH_BLOBS = 6  # largest blobs a view offers a full-frame search
 # A track starts (or restarts) only from blobs showing at least a third of their outline [deg].
 START_ARC_DEG = 120.0
+# Fewest markers that start the tracks when none is tracked: one blob of a marker's colour,
+# alone, is no more the hand than any marker-coloured object in the scene.
+MIN_START_MARKERS = 2
+# Frames measured in both views, after the one that found it, before a marker found again by
+# a search is reported: an object of its colour near the hand passes one frame's checks more
+# easily than three frames' gates in a row.
+CONFIRM_FRAMES = 2
 
 
 class UnknownMarkerColour(DatasetError):
@@ -168,6 +184,8 @@ class _MarkerTrack:
         self.history: list[np.ndarray] = []
         self.just_started = False
         self.unseen = 0  # consecutive frames without a measurement
+        self.tentative = 0  # frames still to confirm a track a search restarted
+        self.age = 0  # frames since the track started
         self.carried = False
         self.kappa = np.ones(n_views)  # fill ratio κ of a whole blob, per view
 
@@ -209,6 +227,7 @@ class StereoTracker:
         self.report: FrameReport | None = None
         self.model: MarkerColourModel | None = None
         self.tracks = [_MarkerTrack(len(cameras)) for _ in markers]
+        self.shape = HandShape(len(markers), self.dt)
         self.colour_found = np.zeros(len(markers), bool)
         self.first_fit: MarkerColourModel | None = None
         self._image_size = (cameras[0].width, cameras[0].height)
@@ -216,6 +235,7 @@ class StereoTracker:
         self._next_probe = 0
         self._probe_backoff = 1
         self._refits = 0
+        self._started = False  # whether tracks were ever started (a later start is a restart)
         self._views: list[list[MarkerView]] = []
 
     # Helpers.
@@ -302,12 +322,16 @@ class StereoTracker:
         track = self.tracks[m]
         track.filter = f
         track.history = [p]
+        track.age = 0
         track.kappa = kappa.copy()  # kept through losses: it belongs to the marker
 
-    def _candidates(self, frames, m: int, hand: np.ndarray | None) -> list[tuple[np.ndarray, np.ndarray]]:
+    def _candidates(self, frames, m: int,
+                    hand: tuple[np.ndarray, np.ndarray] | None) -> list[tuple[np.ndarray, np.ndarray]]:
         """Full-frame search (Steps I–II): (3-D point, fill ratios κ) of the stereo pairs of
         marker ``m``'s blobs that are whole images of the marker at the depth they
-        triangulate to, placed on the hand; best first (largest, then best reprojection)."""
+        triangulate to, placed on the hand (``hand``: the indices and (n, 3) positions [m]
+        of the markers tracked now, None for none); best first (largest, then best
+        reprojection)."""
         h, w = frames[0].shape[:2]
         blobs = self._blobs(frames, m, [Window.full(w, h) for _ in frames], SEARCH_MIN_AREA)
         blobs = [view[:SEARCH_BLOBS] for view in blobs]
@@ -329,10 +353,12 @@ class StereoTracker:
             reproj = max(float(np.linalg.norm(hit[0] - px)) for hit, px in zip(hits, pix))
             if reproj > self.config.max_reprojection:
                 continue
-            if hand is not None and len(hand):
-                gaps = np.linalg.norm(hand - p, axis=1)
-                if (np.linalg.norm(p - np.median(hand, axis=0)) > self.config.hand_radius
-                        or gaps.min() > self.config.neighbour_radius):
+            if hand is not None and len(hand[0]):
+                others, placed = hand
+                gaps = np.linalg.norm(placed - p, axis=1)
+                if (np.linalg.norm(p - np.median(placed, axis=0)) > self.config.hand_radius
+                        or gaps.min() > self.config.neighbour_radius
+                        or not self.shape.coherent(m, p, others, placed)):
                     continue
             images = self._images(m, p)
             if any(im is None for im in images):
@@ -361,28 +387,41 @@ class StereoTracker:
         return [(p, kappa) for _, p, kappa in found]
 
     def _initial_points(self, frames) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-        """Marker placement when nothing is tracked yet: of every marker's candidates, the
-        combination whose points lie closest together (all on one hand)."""
+        """Marker placement when nothing is tracked yet: of the combinations of the markers'
+        candidates (a marker may be left out) that fit the hand's shape learned so far and lie
+        within ``hand_radius`` of their median, the one with the most markers, then the one
+        whose points lie closest together; none with fewer than ``MIN_START_MARKERS``."""
         options = {m: self._candidates(frames, m, None)[:3] for m in range(len(self.markers))
                    if self.model.present[m]}
         options = {m: c for m, c in options.items() if c}
-        if not options:
+        fewest = min(MIN_START_MARKERS, int(self.model.present.sum()))
+        if len(options) < fewest:
             return {}
         keys = list(options)
-        best, best_spread = None, np.inf
-        for combo in itertools.product(*(options[m] for m in keys)):
-            pts = np.array([p for p, _ in combo])
-            spread = float(np.linalg.norm(pts - np.median(pts, axis=0), axis=1).sum())
-            if spread < best_spread:
-                best, best_spread = combo, spread
-        centre = np.median(np.array([p for p, _ in best]), axis=0)
-        return {m: pk for m, pk in zip(keys, best)
-                if np.linalg.norm(pk[0] - centre) <= self.config.hand_radius}
+        best, best_key = None, (0, np.inf)
+        for combo in itertools.product(*([None, *options[m]] for m in keys)):
+            picked = [(m, pk) for m, pk in zip(keys, combo) if pk is not None]
+            if len(picked) < max(fewest, best_key[0]):
+                continue
+            idx = np.array([m for m, _ in picked])
+            pts = np.array([pk[0] for _, pk in picked])
+            centre = np.median(pts, axis=0)
+            if np.any(np.linalg.norm(pts - centre, axis=1) > self.config.hand_radius):
+                continue
+            spread = float(np.linalg.norm(pts - centre, axis=1).sum())
+            key = (len(picked), spread)
+            if key[0] < best_key[0] or (key[0] == best_key[0] and spread >= best_key[1]):
+                continue
+            if all(self.shape.coherent(m, p, idx[idx != m], pts[idx != m]) for m, p in zip(idx, pts)):
+                best, best_key = dict(picked), key
+        return best or {}
 
-    def _hand(self, exclude: int) -> np.ndarray | None:
-        """(n, 3) positions of the other tracked markers, or None."""
-        pts = [t.filter.position for i, t in enumerate(self.tracks) if i != exclude and t.filter]
-        return np.array(pts) if pts else None
+    def _hand(self, exclude: int, status: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """Indices and (n, 3) positions [m] of the other markers on confirmed tracks measured in
+        both views this frame (``status``), or None: a predicted marker may have drifted."""
+        idx = [i for i, t in enumerate(self.tracks)
+               if i != exclude and t.filter and not t.tentative and status[i] == MEASURED_BOTH]
+        return (np.array(idx), np.array([self.tracks[i].filter.position for i in idx])) if idx else None
 
     def _windows(self, images: list[SphereImage | None], pred_cov: np.ndarray) -> list[Window | None]:
         c = self.config
@@ -511,9 +550,12 @@ class StereoTracker:
         covariance = np.full((M, 3, 3), np.nan)
         self._views = [[nothing_seen() for _ in range(C)] for _ in range(M)]
         if all(t.filter is None for t in self.tracks):
+            restart = self._started
             for m, (p, kappa) in self._initial_points(frames).items():
                 self._start(m, p, kappa)
                 self.tracks[m].just_started = True
+                self.tracks[m].tentative = CONFIRM_FRAMES if restart else 0
+                self._started = True
         order = sorted(range(M), key=lambda i: self.tracks[i].filter is None)  # tracked first
         for m in order:
             track = self.tracks[m]
@@ -524,10 +566,14 @@ class StereoTracker:
             elif track.filter is None:
                 if not self.model.present[m]:
                     continue
-                found = self._candidates(frames, m, self._hand(m))
+                hand = self._hand(m, status)
+                if hand is None:
+                    continue  # no hand to place it on this frame
+                found = self._candidates(frames, m, hand)
                 if not found:
                     continue
                 self._start(m, *found[0])
+                track.tentative = CONFIRM_FRAMES
                 status[m] = MEASURED_BOTH
                 self._record_search(m)
             else:
@@ -551,6 +597,15 @@ class StereoTracker:
                 else:
                     status[m] = PREDICTED
                     track.unseen += 1
+                if track.tentative:
+                    # A restarted track is confirmed by consecutive frames measured in both
+                    # views, on the hand, or dropped.
+                    hand = self._hand(m, status)
+                    if n_views < 2 or (hand is not None and not self.shape.coherent(m, f.position, *hand)):
+                        track.filter, track.history, track.unseen, track.tentative = None, [], 0, 0
+                        status[m] = LOST
+                        continue
+                    track.tentative -= 1
                 if self.record:
                     self._views[m] = [
                         MarkerView(windows[v], pred_px[v], measured[v],
@@ -560,6 +615,8 @@ class StereoTracker:
                         for v in range(C)]
             track.history.append(track.filter.position.copy())
             track.history = track.history[-3:]
+            track.age += 1
+        self._drop_incoherent(status)
         self._carry_unseen(status)
         for m, track in enumerate(self.tracks):
             if track.filter is None:
@@ -572,11 +629,15 @@ class StereoTracker:
                     or (status[m] == MEASURED_ONE and sigma > 2.5 * limit)
                     or track.unseen > self.config.max_occluded)
             if lost:
-                track.filter, track.history, track.unseen = None, [], 0
+                track.filter, track.history, track.unseen, track.tentative = None, [], 0, 0
                 status[m] = LOST
+                continue
+            if track.tentative:
+                status[m] = LOST  # not reported before it is confirmed
                 continue
             position[m] = track.filter.position
             covariance[m] = track.filter.position_covariance
+        self.shape.learn(position, status == MEASURED_BOTH)
         if self.record:
             for m in range(M):
                 if np.isfinite(position[m, 0]):
@@ -594,11 +655,31 @@ class StereoTracker:
                                      im.radius if im is not None else float("nan"))
                           for cam, im in zip(self.cameras, images)]
 
+    def _drop_incoherent(self, status: np.ndarray) -> None:
+        """Drops the tracks that left the hand's shape (:class:`HandShape`): a marker measured
+        in both views whose distances to most of the other markers measured so are out of
+        their learned ranges; of two that disagree only with each other, the younger track.
+        Such a track has most likely taken an object of the marker's colour near the hand."""
+        both = [m for m, t in enumerate(self.tracks)
+                if status[m] == MEASURED_BOTH and t.filter is not None and not t.tentative]
+        for m in sorted(both, key=lambda i: self.tracks[i].age):
+            others = np.array([n for n in both if n != m], int)
+            if not len(others):
+                continue
+            placed = np.array([self.tracks[n].filter.position for n in others])
+            bad, known = self.shape.violations(m, self.tracks[m].filter.position, others, placed)
+            if known and 2 * bad > known:
+                track = self.tracks[m]
+                track.filter, track.history, track.unseen, track.tentative = None, [], 0, 0
+                status[m] = LOST
+                both.remove(m)
+
     def _carry_unseen(self, status: np.ndarray) -> None:
         """Moves each unseen marker with the mean motion of the markers measured in both
         views (the glove is one hand): its last position plus their mean displacement."""
         seen = [t for m, t in enumerate(self.tracks)
-                if status[m] == MEASURED_BOTH and t.filter is not None and len(t.history) >= 2]
+                if status[m] == MEASURED_BOTH and t.filter is not None and not t.tentative
+                and len(t.history) >= 2]
         for m, track in enumerate(self.tracks):
             track.carried = False
             if status[m] != PREDICTED or not seen or len(track.history) < 2:
