@@ -21,12 +21,14 @@ Colours are RGB in [0, 255] (uint8 or float). Every method is deterministic for 
   one matrix product of the pixels' monomials (35 of them for m = 4) by the (35, 2c)
   coefficient matrix, instead of whitening and building Hermite tables per cluster.
 
-Measured on one core (``examples/benchmark_tracking.py``, fit on 20 000 pixels of a 640x480
-frame, c = 11, then classify the frame; a shared machine, so a spread): on a clean render
-HOS takes 1.6-2.6x the time of scikit-learn's KMeans on the same pixels; on a ``lab`` frame
-(sensor noise, so few equal colours) 3-5x, where the per-pixel evaluation without colour bins
-took 50x. HOS's alternation of moments and partitions needs 40-80 iterations on noisy
-pixels against KMeans's few (see :class:`HOSClustering`).
+Measured on one core in CPU time (``examples/benchmark_tracking.py``, fit on 20 000 pixels of a
+640x480 frame, c = 11, then classify the frame; a shared machine, so a spread): on a clean
+render HOS takes 1.5-1.6x the time of scikit-learn's KMeans on the same pixels; on a ``lab``
+frame (sensor noise, so few equal colours) 2.5-2.9x, where the per-pixel evaluation without
+colour bins takes 50x. On noisy pixels HOS's alternation of moments and partitions needs
+~50 inner steps (of them a 4-level bin's few thousand colours cost ~0.4 ms a step, most of it
+expanding the polynomials) against KMeans's few, and merging a frame's 307 200 pixels into
+bins ~6 ms (see :class:`HOSClustering`).
 """
 
 from __future__ import annotations
@@ -582,7 +584,11 @@ class HOSClustering(ColourClusterer):
     new partition (the partition itself, when ``tol`` = 0). On a noisy background the exact
     partition keeps creeping (a few pixels a step swap between two background clusters, or
     flip back and forth for ever) and the loops would run their full 20 x 10 iterations,
-    while a marker's cluster, being small, moves far when it gains or loses pixels.
+    while a marker's cluster, being small, moves far when it gains or loses pixels. An inner
+    loop that returns to a partition it had (with the same misfits) is in a cycle that would
+    repeat to ``max_iter``: it stops there with the partition the last step would have
+    reached, so the result is that of running every step (a ``lab`` frame: 48 steps instead
+    of 78, the same labels).
 
     Robustness: covariances carry the ridge (1e-3 · trace(R)/3 + 1/12) · I [level²]; a cluster
     with fewer than 4 pixels keeps its previous covariance, an empty one is re-seeded at the
