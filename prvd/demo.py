@@ -29,11 +29,14 @@ except ImportError:  # pragma: no cover - without it OpenCV decodes every PNG
 from .errors import DatasetError, UnknownNameError
 from .markers import MarkerSet, load_markers
 from .rig import StereoRig, load_rig
-from .schema import check_arrays, load_json, read_npz
+from .schema import MAX_COORDINATE, bad_position, check_arrays, check_times, load_json, read_npz
 from .schema import write_json as _write_json
 
 DEMO_FORMAT = "prvd-demo/1"
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
+# Largest |norm - 1| of a truth quaternion: MuJoCo normalises its quaternions to ~1e-10, and
+# 1e-3 leaves room for a float32 copy.
+QUATERNION_TOLERANCE = 1e-3
 # The arrays of truth.npz (DESIGN.md): shape with F frames, C cameras, M markers, K objects,
 # P phases; and kind.
 TRUTH_ARRAYS = {
@@ -233,7 +236,9 @@ class DemoReader:
 
         Raises:
             DatasetError: There is no truth.npz, or it is corrupt, truncated, lacks an array,
-                or has an array of the wrong shape or kind, or non-finite times or positions.
+                or has an array of the wrong shape or kind, times that are not finite and
+                increasing, positions that are not finite or beyond 1000 m, quaternions that are
+                not unit, or a phase that is not an index of ``phase_names``.
         """
         f = self.path / "truth.npz"
         if not f.is_file():
@@ -241,9 +246,33 @@ class DemoReader:
         arrays = read_npz(f, DatasetError)
         check_arrays(arrays, TRUTH_ARRAYS, str(f), DatasetError,
                      sizes={"F": self.n_frames, "M": len(self.markers), "C": len(self.cameras)})
-        for key in ("time", "markers", "wrist"):
-            if not np.all(np.isfinite(arrays[key])):
-                raise DatasetError(f"{f}: {key}: holds NaN or Infinity; expected finite values")
+        names = [str(n) for n in arrays["marker_names"]]
+        if names != self.markers.names:
+            raise DatasetError(f"{f}: marker_names: {names}; expected the markers of markers.json in its "
+                               f"order, {self.markers.names}")
+        check_times(arrays["time"], str(f), DatasetError)
+        for key, values in (("markers", arrays["markers"]), ("wrist", arrays["wrist"][..., :3]),
+                            ("objects", arrays["objects"][..., :3])):
+            bad = bad_position(values)
+            if bad is not None:
+                at = ", ".join(map(str, bad))
+                raise DatasetError(f"{f}: {key}[{at}]: {values[bad].tolist()}; expected finite coordinates "
+                                   f"in [m] within {MAX_COORDINATE:g} m")
+        for key in ("wrist", "objects"):  # (w, x, y, z) of norm 1, as MuJoCo keeps them
+            norm = np.linalg.norm(arrays[key][..., 3:], axis=-1)
+            wrong = ~(np.abs(norm - 1.0) <= QUATERNION_TOLERANCE)
+            if np.any(wrong):
+                bad = tuple(int(i) for i in np.argwhere(wrong)[0])
+                at = ", ".join(map(str, bad))
+                raise DatasetError(f"{f}: {key}[{at}]: quaternion {arrays[key][bad][3:].tolist()} has norm "
+                                   f"{norm[bad]:.3g}; expected a unit quaternion (w, x, y, z)")
+        if not np.all(np.isfinite(arrays["aperture"])):
+            raise DatasetError(f"{f}: aperture: holds NaN or Infinity; expected finite gaps in [m]")
+        phase, names = arrays["phase"], arrays["phase_names"]
+        if np.any((phase < 0) | (phase >= len(names))):
+            k = int(np.argmax((phase < 0) | (phase >= len(names))))
+            raise DatasetError(f"{f}: phase[{k}]: {phase[k]} is not an index of phase_names; expected 0 to "
+                               f"{len(names) - 1}")
         return arrays
 
 

@@ -40,6 +40,10 @@ import numpy as np
 from .errors import ContractError, PrvdError
 
 SCHEMAS = ("rig", "meta", "markers", "report", "learn")
+# [m] Largest world coordinate in an array file (truth.npz, tracks.npz) and in rig.json's t: a
+# thousand times a workcell's size, and far enough from a double's overflow (1e308) that squared
+# distances of positions stay exact.
+MAX_COORDINATE = 1e3
 _SHORT = 60  # characters of a value quoted in a message; longer values are cut
 
 
@@ -315,3 +319,32 @@ def check_arrays(arrays: dict[str, np.ndarray], spec: dict[str, tuple[tuple, str
         if a.dtype.kind not in _KINDS[kind]:
             raise error(f"{where}: {key}: holds {a.dtype} values, expected {kind}s")
     return sizes
+
+
+def check_times(time: np.ndarray, where: str, error: type[PrvdError]) -> None:
+    """Checks that frame times [s] are finite and strictly increasing.
+
+    Raises:
+        error: A time is NaN or infinite, or not later than the one before; the message names it.
+    """
+    bad = ~np.isfinite(time)
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        raise error(f"{where}: time[{k}]: {time[k]} is not a finite time; expected finite times in [s]")
+    steps = np.diff(time)
+    if np.any(steps <= 0):
+        k = int(np.argmax(steps <= 0)) + 1
+        raise error(f"{where}: time[{k}]: {time[k]:g} s follows {time[k - 1]:g} s; expected strictly "
+                    "increasing frame times")
+
+
+def bad_position(position: np.ndarray, estimated: np.ndarray | None = None) -> tuple[int, ...] | None:
+    """The index of the first world position (..., 3) [m] that is not finite (where
+    ``estimated``, if given) or lies beyond :data:`MAX_COORDINATE`; None if there is none."""
+    with np.errstate(invalid="ignore"):
+        wrong = np.abs(position) > MAX_COORDINATE
+        finite = np.isfinite(position)
+    wrong |= ~finite if estimated is None else (estimated[..., None] & ~finite)
+    if not np.any(wrong):
+        return None
+    return tuple(int(i) for i in np.argwhere(wrong)[0][:-1])

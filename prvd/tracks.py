@@ -1,8 +1,9 @@
 """Marker tracks, the ``tracks.npz`` / ``tracks.csv`` contract between vision and learning.
 
 :meth:`Tracks.load` checks a file against :data:`TRACKS_ARRAYS` (shapes with F frames and M
-markers, kinds), status codes 0-3, finite times, and positions that are finite wherever a
-marker has an estimate (status below 3) and within :data:`MAX_COORDINATE` of the origin.
+markers, kinds), status codes 0-3, finite and increasing times, and positions that are finite
+wherever a marker has an estimate (status below 3) and within
+:data:`prvd.schema.MAX_COORDINATE` of the origin.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import DatasetError
-from .schema import check_arrays, read_npz
+from .schema import MAX_COORDINATE, bad_position, check_arrays, check_times, read_npz
 
 # Status codes of a marker at a frame.
 MEASURED_BOTH = 0  # measured in both views
@@ -31,9 +32,6 @@ TRACKS_ARRAYS = {
     "status": (("F", "M"), "integer"),
     "covariance": (("F", "M", 3, 3), "number"),
 }
-# [m] Largest world coordinate of a track: a thousand times a workcell's size, and small enough
-# that squared distances of positions stay far from a double's overflow (1e308).
-MAX_COORDINATE = 1e3
 
 
 @dataclass
@@ -93,13 +91,10 @@ class Tracks:
             k, m = np.argwhere(bad)[0]
             raise DatasetError(f"{path}: status[{k}, {m}]: {status[k, m]} is not a status code; expected "
                                f"0 (both views), 1 (one view), 2 (predicted) or 3 (lost)")
-        if not np.all(np.isfinite(arrays["time"])):
-            raise DatasetError(f"{path}: time: holds NaN or Infinity; expected finite times in [s]")
-        with np.errstate(invalid="ignore"):
-            estimated = (status < LOST)[..., None]
-            wrong = (estimated & ~np.isfinite(position)) | (np.abs(position) > MAX_COORDINATE)
-        if np.any(wrong):
-            k, m, _ = np.argwhere(wrong)[0]
+        check_times(arrays["time"], str(path), DatasetError)
+        bad = bad_position(position, status < LOST)
+        if bad is not None:
+            k, m = bad
             raise DatasetError(f"{path}: position[{k}, {m}]: {position[k, m].tolist()} with status "
                                f"{status[k, m]}; expected finite coordinates within {MAX_COORDINATE:g} m "
                                "where a marker has an estimate (NaN only with status 3, lost)")
