@@ -80,9 +80,17 @@ EDGE_RAYS = 32
 # A whole blob of a marker whose segmented area is at least this fraction of its image keeps
 # its centroid: the segmentation holds the marker's rim all round (clean lighting).
 EDGE_KAPPA = 0.95
-_RAY_T = np.arange(-3.0, 2.51, 0.25)  # [px] offsets along each ray's normal, outline at 0
-_BACKGROUND_SAMPLES = 3  # the outermost samples (2-2.5 px outside) give the background
-_INSIDE_SAMPLE = 6  # the sample 1.5 px inside: the marker's level for a step edge
+# [px] offsets along each ray's normal, the outline at 0: half-pixel steps, the 50 % cover
+# interpolated between them (bilinear samples vary smoothly over a blurred edge).
+_RAY_T = np.arange(-3.0, 2.51, 0.5, dtype=np.float32)
+_INSIDE_SAMPLE = 3  # the sample 1.5 px inside: the marker's level for a step edge
+_ANGLES = np.arange(EDGE_RAYS) * (2 * math.pi / EDGE_RAYS)
+_UNIT = np.stack([np.cos(_ANGLES), np.sin(_ANGLES)], axis=1)
+# [px] a fit that moved the centre farther samples its rays again about the new centre (the
+# edge offset along a ray is n · δc to within δc²/2r, 0.05 px at 0.75 px and 6 px radius)
+EDGE_RESAMPLE = 0.75
+_NO_EDGE = 1e9  # a ray's edge offset where it has none
+EDGE_SURE_RAYS = 20  # a fit from the prediction with this many rays on its outline needs no rival
 # A background darker than this (linear light, 0-1) carries no colour to unmix: ~ sRGB 50 of 255.
 UNMIX_FLOOR = 0.03
 # ... nor one whose colour lies within this angle [rad] of the marker's (sin of the angle).
@@ -206,32 +214,6 @@ def measure_blob(
     Returns:
         The :class:`BlobMeasurement`, or None if the blob measures nothing.
     """
-    measured = _measure_outline(blob, predicted, image_size, kappa, pixel_sigma)
-    if image is None or (measured is not None and measured.kind == "whole" and measured.fill >= EDGE_KAPPA):
-        return measured
-    if measured is None:
-        # The outline fixes no centre (its arc is ragged, or cut so that points of it stand
-        # outside every circle of the marker's size), but the image's edges may.
-        fill = blob_fill(blob, predicted)
-        if not MIN_FILL * kappa <= fill <= MAX_FILL:
-            return None
-        fit = fit_edges(image, predicted, blob, [predicted.centre, np.asarray(blob.centroid, float)])
-        if fit is None:
-            return None
-        return BlobMeasurement(fit.centre, fit.covariance + np.eye(2) * pixel_sigma**2, "cut", float(fill),
-                               fit.arc_deg, 0, fit.rays)
-    fit = fit_edges(image, predicted, blob, [predicted.centre, measured.centre,
-                                             np.asarray(blob.centroid, float)])
-    if fit is None or fit.arc_deg < (MIN_WHOLE_EDGE_ARC_DEG if measured.kind == "whole" else 0.0):
-        return measured
-    return measured._replace(centre=fit.centre, covariance=fit.covariance + np.eye(2) * pixel_sigma**2,
-                             edges=fit.rays)
-
-
-def _measure_outline(
-    blob: Blob, predicted: SphereImage, image_size: tuple[int, int], kappa: float, pixel_sigma: float
-) -> BlobMeasurement | None:
-    """:func:`measure_blob` from the blob's outline alone: whole (centroid) or cut (arc fit)."""
     got = _outline(blob)
     if got is None:
         return None
@@ -242,16 +224,52 @@ def _measure_outline(
     w, h = image_size
     on_border = ((points[:, 0] <= 0) | (points[:, 1] <= 0) | (points[:, 0] >= w - 1)
                  | (points[:, 1] >= h - 1))
-    S = predicted.shape * math.sqrt(kappa)  # the segmented outline: u -> c + S u
-    S_inv, r = _inverse(S)
-    rho = max(r - EDGE_INSET, 0.5) / r  # outline points' radius in the unit frame
-    if not on_border.any() and abs(fill / kappa - 1.0) <= WHOLE_FILL:
-        centroid = (np.asarray(blob.centroid, float) if filled - blob.area < 0.5
-                    else points.mean(axis=0))  # holes (highlights): the outline's centre
-        radial = np.linalg.norm((points - centroid) @ S_inv.T, axis=1) * r
-        if np.max(np.abs(radial - radial.mean())) <= ROUND_TOL:
-            return BlobMeasurement(centroid, np.eye(2) * pixel_sigma**2, "whole", float(fill), 360.0,
-                                   len(points))
+    whole = _whole(blob, points, filled, fill, on_border, predicted, kappa, pixel_sigma)
+    if whole is not None and (image is None or fill >= EDGE_KAPPA):
+        return whole
+    if image is not None:
+        # From the prediction (and the centroid): the segmentation misses the rim, or the
+        # outline is cut.
+        starts = [predicted.centre, whole.centre if whole is not None else np.asarray(blob.centroid, float)]
+        fit = fit_edges(image, predicted, blob, starts)
+        if fit is not None and (whole is None or fit.arc_deg >= MIN_WHOLE_EDGE_ARC_DEG):
+            covariance = fit.covariance + np.eye(2) * pixel_sigma**2
+            if whole is not None:
+                return whole._replace(centre=fit.centre, covariance=covariance, edges=fit.rays)
+            return BlobMeasurement(fit.centre, covariance, "cut", float(fill), fit.arc_deg, 0, fit.rays)
+        if whole is not None:
+            return whole
+    cut = _cut(points, on_border, fill, predicted, kappa, pixel_sigma)
+    if cut is None or image is None:
+        return cut
+    # The arc's circle is a start of its own: with the prediction far off (a track resumed
+    # after an occlusion) it may be the only one near the marker.
+    fit = fit_edges(image, predicted, blob, [cut.centre])
+    if fit is None:
+        return cut
+    return cut._replace(centre=fit.centre, covariance=fit.covariance + np.eye(2) * pixel_sigma**2,
+                        arc_deg=fit.arc_deg, edges=fit.rays)
+
+
+def _whole(blob: Blob, points: np.ndarray, filled: float, fill: float, on_border: np.ndarray,
+           predicted: SphereImage, kappa: float, pixel_sigma: float) -> BlobMeasurement | None:
+    """The blob as a whole marker, measured by its centroid, or None if it is not one (cut by
+    the border, short of κ's area, or not round)."""
+    if on_border.any() or abs(fill / kappa - 1.0) > WHOLE_FILL:
+        return None
+    S_inv, r = _inverse(predicted.shape * math.sqrt(kappa))  # the segmented outline: u -> c + S u
+    centroid = (np.asarray(blob.centroid, float) if filled - blob.area < 0.5
+                else points.mean(axis=0))  # holes (highlights): the outline's centre
+    radial = np.linalg.norm((points - centroid) @ S_inv.T, axis=1) * r
+    if np.max(np.abs(radial - radial.mean())) > ROUND_TOL:
+        return None
+    return BlobMeasurement(centroid, np.eye(2) * pixel_sigma**2, "whole", float(fill), 360.0, len(points))
+
+
+def _cut(points: np.ndarray, on_border: np.ndarray, fill: float, predicted: SphereImage, kappa: float,
+         pixel_sigma: float) -> BlobMeasurement | None:
+    """The centre of a cut blob fitted to the visible arc of its outline (module docstring), or
+    None if no circle of the marker's size fits it."""
     # Outward normals of the outline from its tangents (the contour is ordered): a point is on
     # the marker's arc only if its normal points away from the circle's centre, which tells a
     # short straight or concave cut from an arc of the marker's radius.
@@ -345,18 +363,6 @@ def _fit_arc(
     return c, inliers, spread
 
 
-def _bilinear(image: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """(n, 3) bilinear samples of an (h, w, 3) float image at (n, 2) points (x, y) in [px]."""
-    h, w = image.shape[:2]
-    x = np.clip(points[:, 0], 0.0, w - 1.001)
-    y = np.clip(points[:, 1], 0.0, h - 1.001)
-    xi, yi = x.astype(int), y.astype(int)
-    fx, fy = (x - xi)[:, None], (y - yi)[:, None]
-    top = image[yi, xi] * (1 - fx) + image[yi, xi + 1] * fx
-    bottom = image[yi + 1, xi] * (1 - fx) + image[yi + 1, xi + 1] * fx
-    return top * (1 - fy) + bottom * fy
-
-
 def fit_edges(
     image: np.ndarray, predicted: SphereImage, blob: Blob, starts: list[np.ndarray]
 ) -> EdgeFit | None:
@@ -383,11 +389,9 @@ def fit_edges(
         The :class:`EdgeFit`, or None when too few rays, or too short an arc, show an edge.
     """
     S = predicted.shape
-    angles = np.arange(EDGE_RAYS) * (2 * math.pi / EDGE_RAYS)
-    u = np.stack([np.cos(angles), np.sin(angles)], axis=1)
-    normals = u @ np.linalg.inv(S)  # normals of the ellipse c + S u map by S⁻ᵀ
+    normals = _UNIT @ np.linalg.inv(S)  # normals of the ellipse c + S u map by S⁻ᵀ
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    reach = predicted.extent() + 3.0 + _RAY_T[-1]
+    reach = predicted.extent() + 3.0 + float(_RAY_T[-1])
     lo = np.min(starts, axis=0) - reach
     hi = np.max(starts, axis=0) + reach
     h, w = image.shape[:2]
@@ -410,9 +414,11 @@ def fit_edges(
         if any(np.linalg.norm(start - t) < EDGE_START_MERGE for t in tried):
             continue
         tried.append(start)
-        fit = _fit_edges_from(linear, offset, (x1 - x0, y1 - y0), start, S, u, normals, m_hat)
+        fit = _fit_edges_from(linear, offset, start, S, normals, m_hat)
         if fit is not None:
             fits.append(fit)
+            if len(tried) == 1 and fit.rays >= EDGE_SURE_RAYS:
+                return fit
     if not fits:
         return None
     most = max(f.rays for f in fits)
@@ -430,55 +436,69 @@ def fit_edges(
     return chosen._replace(covariance=chosen.covariance + spread)
 
 
-def _ray_edges(linear: np.ndarray, offset: np.ndarray, size: tuple[int, int], centre: np.ndarray,
-               S: np.ndarray, u: np.ndarray, normals: np.ndarray, m_hat: np.ndarray) -> np.ndarray:
+def _ray_edges(linear: np.ndarray, offset: np.ndarray, centre: np.ndarray, S: np.ndarray,
+               normals: np.ndarray, m_hat: np.ndarray) -> np.ndarray:
     """(rays,) offset [px] of the edge along each ray's normal from the outline about ``centre``
-    (NaN: no edge, or the ray leaves the image)."""
-    points = (centre + u @ S.T)[:, None, :] + _RAY_T[None, :, None] * normals[:, None, :]
-    flat = points.reshape(-1, 2) - offset
-    w, h = size
-    inside = ((flat[:, 0] >= 0) & (flat[:, 1] >= 0) & (flat[:, 0] <= w - 1) & (flat[:, 1] <= h - 1))
-    profile = _bilinear(linear, flat).reshape(len(u), len(_RAY_T), 3)
-    B = profile[:, -_BACKGROUND_SAMPLES:].mean(axis=1)
-    bb = np.einsum("nk,nk->n", B, B)
+    (``_NO_EDGE``: none, or the ray leaves the image crop ``linear`` whose corner is ``offset``)."""
+    base = centre - offset + _UNIT @ S.T
+    maps = (base[:, None, :] + _RAY_T[None, :, None] * normals[:, None, :]).astype(np.float32)
+    h, w = linear.shape[:2]
+    lo, hi = maps.min(axis=1), maps.max(axis=1)
+    inside = (lo[:, 0] >= 0) & (lo[:, 1] >= 0) & (hi[:, 0] <= w - 1) & (hi[:, 1] <= h - 1)
+    profile = cv2.remap(linear, maps, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    B = 0.5 * (profile[:, -1] + profile[:, -2])  # (rays, 3): 2-2.5 px outside
+    step = profile[:, _INSIDE_SAMPLE] - B
+    bb = (B * B).sum(axis=1)
+    contrast = (step * step).sum(axis=1)
     mb = B @ m_hat
     det = bb - mb * mb  # Gram determinant of (m̂, B), |m̂| = 1
-    pm = profile @ m_hat
-    pb = np.einsum("ntk,nk->nt", profile, B)
-    cover_mix = 1.0 - (pb - mb[:, None] * pm) / np.maximum(det, 1e-12)[:, None]
-    step = profile[:, _INSIDE_SAMPLE] - B
-    contrast = np.einsum("nk,nk->n", step, step)
-    cover_step = (np.einsum("ntk,nk->nt", profile - B[:, None], step) / np.maximum(contrast, 1e-12)[:, None])
     unmix = (bb >= UNMIX_FLOOR**2) & (det >= UNMIX_MIN_SIN**2 * bb)
-    cover = np.where(unmix[:, None], cover_mix, cover_step)
-    usable = unmix | ((bb < UNMIX_FLOOR**2) & (contrast >= STEP_MIN_CONTRAST**2))
-    usable &= inside.reshape(len(u), len(_RAY_T)).all(axis=1)
+    # The cover is linear in the pixel, p · W + c: unmixed, 1 − p·(B − (m̂·B) m̂)/det; as a
+    # step, (p − B)·step/|step|².
+    W = np.where(unmix[:, None], (mb[:, None] * m_hat - B) / np.maximum(det, 1e-12)[:, None],
+                 step / np.maximum(contrast, 1e-12)[:, None])
+    c = np.where(unmix, 1.0, -(B * step).sum(axis=1) / np.maximum(contrast, 1e-12))
+    cover = np.einsum("ntk,nk->nt", profile, W) + c[:, None]
+    usable = inside & (unmix | ((bb < UNMIX_FLOOR**2) & (contrast >= STEP_MIN_CONTRAST**2)))
     # The outermost fall of the cover through 50 %, interpolated.
     cross = (cover[:, :-1] >= 0.5) & (cover[:, 1:] < 0.5)
     last = cross.shape[1] - 1 - np.argmax(cross[:, ::-1], axis=1)
-    rows = np.arange(len(u))
+    rows = np.arange(len(cover))
     a, b = cover[rows, last], cover[rows, last + 1]
-    t = _RAY_T[last] + (a - 0.5) / np.maximum(a - b, 1e-12) * (_RAY_T[1] - _RAY_T[0])
-    return np.where(usable & cross.any(axis=1), t, np.nan)
+    t = _RAY_T[last] + (a - 0.5) / np.maximum(a - b, 1e-12) * float(_RAY_T[1] - _RAY_T[0])
+    return np.where(usable & cross.any(axis=1), t, _NO_EDGE)
 
 
-def _fit_edges_from(linear: np.ndarray, offset: np.ndarray, size: tuple[int, int], start: np.ndarray,
-                    S: np.ndarray, u: np.ndarray, normals: np.ndarray, m_hat: np.ndarray) -> EdgeFit | None:
-    """:func:`fit_edges` from one start: two rounds of rays, each a robust least-squares fit of
-    the centre's shift (the edge offsets t ≈ n · δc)."""
+def _normal_equations(A: np.ndarray) -> tuple[float, float, float, float]:
+    """Σ n nᵀ of (k, 2) normals as (xx, xy, yy) and its determinant."""
+    xx, xy, yy = float(A[:, 0] @ A[:, 0]), float(A[:, 0] @ A[:, 1]), float(A[:, 1] @ A[:, 1])
+    return xx, xy, yy, xx * yy - xy * xy
+
+
+def _shift(normals: np.ndarray, t: np.ndarray, on: np.ndarray) -> np.ndarray:
+    """Least-squares shift δc [px] of the outline's centre from edge offsets t ≈ n · δc."""
+    A, b = normals[on], t[on]
+    xx, xy, yy, det = _normal_equations(A)
+    gx, gy = float(A[:, 0] @ b), float(A[:, 1] @ b)
+    return np.array([yy * gx - xy * gy, xx * gy - xy * gx]) / det
+
+
+def _fit_edges_from(linear: np.ndarray, offset: np.ndarray, start: np.ndarray, S: np.ndarray,
+                    normals: np.ndarray, m_hat: np.ndarray) -> EdgeFit | None:
+    """:func:`fit_edges` from one start: rays about the start, a robust least-squares fit of the
+    centre's shift, and rays again about the shifted centre if it moved far
+    (``EDGE_RESAMPLE``)."""
     centre = start.copy()
     gate = EDGE_START_GATE
-    on = np.zeros(len(u), bool)
     for _ in range(2):
-        t = _ray_edges(linear, offset, size, centre, S, u, normals, m_hat)
-        on = np.isfinite(t) & (np.abs(np.nan_to_num(t, nan=1e9)) <= gate)
+        t = _ray_edges(linear, offset, centre, S, normals, m_hat)
+        on = np.abs(t) <= gate
         shift = np.zeros(2)
         for _ in range(4):
             if on.sum() < MIN_EDGE_RAYS:
                 return None
-            A = normals[on]
-            shift = np.linalg.lstsq(A, t[on], rcond=None)[0]
-            kept = on & (np.abs(np.nan_to_num(t - normals @ shift, nan=1e9)) <= EDGE_GATE)
+            shift = _shift(normals, t, on)
+            kept = on & (np.abs(t - normals @ shift) <= EDGE_GATE)
             if (kept == on).all():
                 break
             on = kept
@@ -486,15 +506,19 @@ def _fit_edges_from(linear: np.ndarray, offset: np.ndarray, size: tuple[int, int
             return None
         centre = centre + shift
         gate = EDGE_GATE
-    residual = (t - normals @ shift)[on]
-    gaps = np.diff(np.concatenate([np.flatnonzero(on), [np.flatnonzero(on)[0] + len(u)]]))
-    arc_deg = 360.0 * (1.0 - (gaps.max() - 1) / len(u))
+        if abs(shift[0]) <= EDGE_RESAMPLE and abs(shift[1]) <= EDGE_RESAMPLE:
+            break
+    idx = np.flatnonzero(on)
+    largest_gap = max(int(np.max(np.diff(idx))) if len(idx) > 1 else 0, int(idx[0] + len(on) - idx[-1]))
+    arc_deg = 360.0 * (1.0 - (largest_gap - 1) / len(on))
     if arc_deg < MIN_EDGE_ARC_DEG:
         return None
     A = normals[on]
-    info_inv = np.linalg.inv(A.T @ A)
-    sigma2 = max(float(np.mean(residual**2)) * len(residual) / max(len(residual) - 2, 1), EDGE_SIGMA_FLOOR**2)
+    residual = t[on] - A @ shift
+    xx, xy, yy, det = _normal_equations(A)
+    info_inv = np.array([[yy, -xy], [-xy, xx]]) / det
+    sigma2 = max(float(residual @ residual) / max(len(residual) - 2, 1), EDGE_SIGMA_FLOOR**2)
     g = -info_inv @ A.sum(axis=0)  # the centre's shift per pixel of radius error
-    radius = math.sqrt(abs(float(np.linalg.det(S))))
+    radius = math.sqrt(abs(float(S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0])))
     covariance = sigma2 * info_inv + (RADIUS_SIGMA * radius) ** 2 * np.outer(g, g)
     return EdgeFit(centre, covariance, int(on.sum()), arc_deg)
