@@ -20,7 +20,7 @@ from prvd.demo import DemoReader
 from prvd.errors import PrvdError
 from prvd.markers import Grip, Marker, MarkerSet, load_markers
 from prvd.rig import Camera, StereoRig, intrinsics_from_fovy, load_rig, look_at_rotation
-from prvd.schema import SCHEMAS, load_json, read_json, schema, schema_path, validate
+from prvd.schema import MAX_COORDINATE, SCHEMAS, load_json, read_json, schema, schema_path, validate
 
 ROOT = Path(__file__).resolve().parents[1]
 # No example database: the tests leave no .hypothesis folder in the working tree.
@@ -210,6 +210,9 @@ def test_the_schemas_are_valid_and_shipped():
     files = sorted(p.relative_to(ROOT / "prvd") for p in (ROOT / "prvd" / "schemas").iterdir())
     assert files == sorted(schema_path(n).relative_to(ROOT / "prvd") for n in SCHEMAS)
     assert all(any(f.match(g) for g in globs) for f in files)
+    # rig.json's translations share the bound the array files put on world coordinates.
+    t = schema("rig")["$defs"]["camera"]["properties"]["t"]["items"]
+    assert t["maximum"] == -t["minimum"] == MAX_COORDINATE
 
 
 @pytest.fixture(scope="module")
