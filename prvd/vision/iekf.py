@@ -209,8 +209,7 @@ class StereoIEKF:
         if self._at_state is None:
             x, P = self._require()
             C = len(self.cameras)
-            h, H = self._measurement(x[:3], np.arange(C))
-            Hp = H[:, :3]
+            h, Hp = self._measurement(x[:3], np.arange(C))
             PHt = P[:, :3] @ Hp.T  # (n, 2C)
             in_front = np.isfinite(h[::2])
             HPHt = Hp @ PHt[:3]  # NaN rows and columns for cameras the point is behind
@@ -277,16 +276,17 @@ class StereoIEKF:
         self._set(self.F @ x, self.F @ P @ self.F.T + self.Q)
 
     def _measurement(self, p: np.ndarray, views: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """h(p) (2m,) in [px] and its Jacobian H (2m, n) for the cameras in ``views``."""
-        h = np.full(2 * len(views), np.nan)
-        H = np.zeros((2 * len(views), self.dim))
+        """h(p) (2m,) in [px] and its Jacobian (2m, 3) [px/m] with respect to the position (h
+        depends on nothing else) for the cameras in ``views``; NaN for cameras p is behind."""
+        h = np.empty(2 * len(views))
+        Hp = np.empty((2 * len(views), 3))
         for i, c in enumerate(views):
             hit = self.cameras[c].project_point(p)
             if hit is None:
-                H[2 * i : 2 * i + 2, :3] = np.nan
+                h[2 * i : 2 * i + 2] = Hp[2 * i : 2 * i + 2] = np.nan
                 continue
-            h[2 * i : 2 * i + 2], H[2 * i : 2 * i + 2, :3] = hit
-        return h, H
+            h[2 * i : 2 * i + 2], Hp[2 * i : 2 * i + 2] = hit
+        return h, Hp
 
     def _noise(self, views: np.ndarray, covariances: np.ndarray | None) -> np.ndarray:
         """Measurement covariance R (2m, 2m) in [px²] of the ``views``: block-diagonal."""
@@ -391,10 +391,9 @@ class StereoIEKF:
             if i == 0:  # at the prediction: the model the gates used
                 h, Hp, PHt = lin.h[rows], lin.Hp[rows], lin.PHt[:, rows]
             else:
-                h, H = self._measurement(x_i[:3], views)
-                if not (np.all(np.isfinite(h)) and np.all(np.isfinite(H))):
+                h, Hp = self._measurement(x_i[:3], views)
+                if not (np.all(np.isfinite(h)) and np.all(np.isfinite(Hp))):
                     break  # the iterate left the field of view: keep the last good one
-                Hp = H[:, :3]  # h depends on the position only
                 PHt = P[:, :3] @ Hp.T
             S = Hp @ PHt[:3] + R
             if i == 0:  # the gain P Hᵀ S⁻¹ and S⁻¹ ν in one solve
