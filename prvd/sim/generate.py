@@ -320,9 +320,6 @@ def _write_demo(
     }
     phase_ids = {name: i for i, name in enumerate(script.phase_names)}
     radii = np.array([m.radius for m in markers])
-    # With a lens, labels are rendered on the canvas (the distorted image's pinhole render),
-    # inside windows holding what the markers' windows in the image look at.
-    canvas = [lens.canvas_camera(cam) for cam in calib.cameras] if lens else list(calib.cameras)
     sensors = [Sensor(camera, rig.width, rig.height, (K[0, 2], K[1, 2]), seed, c) for c in range(C)]
     # The clean path writes the render as it is; anything else develops linear light.
     develop = lens is not None or len(offsets) > 1 or sensors[0].changes_light
@@ -349,7 +346,7 @@ def _write_demo(
                        for c in range(C)]
             return windows, windows, area, minor
         # The lens scales a marker's small image by the local Jacobian of the distortion.
-        scales = [_distortion_scales(cam, canvas[c], p) for c, cam in enumerate(calib.cameras)]
+        scales = [_distortion_scales(cam, p) for cam in calib.cameras]
         windows = [_label_window(truth["pixels"][k, c], major[c] * scales[c][2], rig.width, rig.height)
                    for c in range(C)]
         area = area * np.array([s[0] for s in scales])
@@ -525,13 +522,23 @@ class _LabelRays:
         return cast
 
 
-def _distortion_scales(camera: Camera, canvas: Camera, p_world: np.ndarray) -> tuple[np.ndarray, ...]:
+def _distortion_scales(camera: Camera, p_world: np.ndarray) -> tuple[np.ndarray, ...]:
     """How the lens scales a small image at each point's projection: (area ratio, smallest and
-    largest length ratio) of the distorted image over the canvas's pinhole image, from the two
-    cameras' projection Jacobians (their ratio is d(distorted px)/d(canvas px))."""
-    A = camera.projection_jacobian(p_world) @ np.linalg.pinv(canvas.projection_jacobian(p_world))
-    singular = np.linalg.svd(A, compute_uv=False)
-    return np.abs(np.linalg.det(A)), singular[..., -1], singular[..., 0]
+    largest length ratio) of the distorted image over the canvas's pinhole image.
+
+    The two share the pose and the focal length f (square pixels, no skew), so
+    d(distorted px)/d(canvas px) = f D / f = D, the distortion's Jacobian d(x', y')/d(x, y) at
+    the point's normalised coordinates: a symmetric 2x2 matrix, whose singular values are the
+    absolute values of its eigenvalues.
+    """
+    p = camera.to_camera(p_world)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.where(p[..., 2] > 0, p[..., 2], np.nan)
+    D = camera._distortion_jacobian(p[..., 0] / z, p[..., 1] / z)
+    a, b, d = D[..., 0, 0], D[..., 0, 1], D[..., 1, 1]
+    mean, spread = 0.5 * (a + d), np.hypot(0.5 * (a - d), b)
+    lengths = np.abs(np.stack([mean - spread, mean + spread]))
+    return np.abs(a * d - b * b), lengths.min(axis=0), lengths.max(axis=0)
 
 
 def generate_demo(
