@@ -9,18 +9,21 @@ package: ``rig.schema.json`` (``rig.json``), ``meta.schema.json`` (a demo dir's 
   overflows a double), validates it with the ``jsonschema`` library and returns the document;
 - :func:`validate` checks a document already in memory;
 - :func:`dumps` and :func:`write_json` turn a document into text with ``allow_nan=False``,
-  after a check that names the first non-finite field; every JSON file prvd writes goes
-  through them.
+  after a check that names the first non-finite field (and, given a schema, validation); the
+  writers of ``rig.json``, ``markers.json``, ``meta.json``, ``segments.json``, ``learn.json``
+  and ``report.json`` go through them.
 
 Every failure is a :class:`prvd.errors.PrvdError` whose message names the file, the field and
 what would be valid, as ``rig.json: cameras[0]: 1 is not an object; expected an object {...}``:
-the schema's ``description`` of the failing field says what is valid. Loading a schema costs
-a few milliseconds once per process; validating a contract file takes under a millisecond.
+the schema's ``description`` of the failing field says what is valid. The first validation in
+a process costs ~60 ms of CPU (importing ``jsonschema``); after it, reading and validating the
+three JSON files of a generated demo dir takes ~2 ms.
 
 The array files (``truth.npz``, ``tracks.npz``) have no JSON Schema; :func:`read_npz` reads
-one with every failure of a corrupt or truncated file as a :class:`PrvdError`, and
+one with every failure of a corrupt or truncated file as a :class:`PrvdError`,
 :func:`check_arrays` checks the arrays' shapes, with named sizes (F frames, M markers) that
-must agree across arrays, and their kinds.
+must agree across arrays, and their kinds, and :func:`check_times` and :func:`bad_position`
+check frame times and world positions (within :data:`MAX_COORDINATE`).
 """
 
 from __future__ import annotations
