@@ -405,3 +405,23 @@ def test_no_json_output_holds_nan_or_infinity(tmp_path):
     assert not (tmp_path / ".partial").exists()
     with pytest.raises(ContractError, match=r"r2.json: success: \"yes\" is not true or false"):
         replace(report, success="yes").save(tmp_path / "r2.json")
+
+
+def test_cameras_at_one_place_triangulate_to_nan_not_an_error():
+    """Rays from one optical centre coincide and fix no depth: the point is NaN (no LinAlgError);
+    a pair 12 cm apart recovers it from exact pixels to rounding error."""
+    from prvd.rig import Camera, intrinsics_from_fovy, look_at_rotation
+    from prvd.vision.triangulation import triangulate_many
+
+    def camera(name, eye):
+        R = look_at_rotation(eye, [0.0, 0.0, 0.0])
+        K = intrinsics_from_fovy(48.0, 160, 120)
+        return Camera(name, 160, 120, K, np.zeros(5), R, -R @ np.array(eye))
+
+    points = np.array([[0.0, 0.0, 0.05], [0.1, -0.05, 0.1], [-0.1, 0.08, 0.0]])
+    left, twin = camera("l", (-0.06, -0.5, 0.8)), camera("t", (-0.06, -0.5, 0.8))
+    right = camera("r", (0.06, -0.5, 0.8))
+    same = triangulate_many([left, twin], np.stack([left.project(points), twin.project(points)], axis=1))
+    assert np.all(np.isnan(same))
+    apart = triangulate_many([left, right], np.stack([left.project(points), right.project(points)], axis=1))
+    np.testing.assert_allclose(apart, points, atol=1e-9)
