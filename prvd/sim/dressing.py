@@ -57,7 +57,9 @@ Cost: a call takes 0.1-0.15 s for ``hard`` (two 256² textures, one compile of t
 scene to find the task's objects, rejection sampling, the occluder's plan). Rendering a dressed
 frame costs more than a clean one, mostly for texture sampling in the software rasteriser: a
 640x480 stereo frame with full-frame labels took 1.5x (``lab``) and 1.7x (``hard``) the clean
-frame's time, interleaved frame by frame in one run on 2 shared cores.
+frame's time, interleaved frame by frame in one run on 2 shared cores. The renderer samples
+these textures bilinearly without mipmaps (:class:`prvd.sim.render.StereoRenderer`), which
+took a lab stereo frame from 25.5 to 20.7 ms of CPU.
 """
 
 from __future__ import annotations

@@ -5,10 +5,10 @@ Rendering on Mesa's software rasteriser is bound by the thread that issues the O
 own: the caller's thread copies the simulation into per-camera scenes (``mjv_updateScene``,
 a fraction of a millisecond) and goes on stepping the physics while the render thread draws
 and reads back the previous frame. Every OpenGL context and call lives on that one thread.
-Minified 2D textures (the scene dressing's) are sampled in the nearest mipmap level rather
-than blended across two, which costs llvmpipe less and moves the pixels by hundredths of a
-level (see :meth:`StereoRenderer._make_context`); a scene without textures renders as MuJoCo
-draws it.
+Minified 2D textures (the scene dressing's) are sampled bilinearly without mipmaps, which
+costs llvmpipe a fifth less on a lab frame and moves its pixels by hundredths of a level on
+average (see :meth:`StereoRenderer._make_context`); a scene without textures renders as
+MuJoCo draws it.
 """
 
 from __future__ import annotations
@@ -82,13 +82,16 @@ class StereoRenderer:
         if flat:
             from OpenGL import GL  # PyOpenGL, as MuJoCo's own GL contexts use it
 
-            # Minified 2D textures are sampled bilinearly in the nearest mipmap level rather than
-            # blended across two (MuJoCo's trilinear default): on the lab scene's table and floor
-            # the pixels move by 0.025 levels on average (99 % by at most 1), and a lab stereo
-            # frame costs 2.3 ms less CPU (23.2 against 25.5 ms, interleaved in one run).
+            # Minified 2D textures are sampled bilinearly in the full-size texture, as magnified
+            # ones are, rather than blended across two mipmap levels (MuJoCo's trilinear
+            # default). On the first frames of three lab seeds the values move by 0.05-0.07
+            # levels on average, 99 % of them by at most 2 (up to 16 on a few of the farthest
+            # floor's grout lines, where the texture is minified most), and a lab stereo frame
+            # costs 20.7 ms of CPU against 25.5 (23.2 with the nearest mipmap level),
+            # interleaved in one run.
             for i in flat:
                 GL.glBindTexture(GL.GL_TEXTURE_2D, int(self._con.texture[i]))
-                GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR_MIPMAP_NEAREST)
+                GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_LINEAR)
             GL.glBindTexture(GL.GL_TEXTURE_2D, 0)
 
     def request(
