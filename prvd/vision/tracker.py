@@ -40,6 +40,12 @@ is refused at the end
 (:class:`UnknownMarkerColour`): tracks of a marker that was never there would be silence
 dressed as data.
 
+Each marker also learns its own colour as the cameras show it: the mean and covariance of the
+core of its confirmed whole images in both views, a running average that follows exposure
+and light drift. In a window, pixels of that colour within 2 px of the pixels the colour
+model gives the marker are the marker's too: the shaded rim of a dark sphere that the colour
+model, fitted once on the first frames, gives to the background.
+
 Step X (each demonstration) is :func:`track_demo` called per demo dir.
 """
 
@@ -50,6 +56,7 @@ import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from ..demo import DemoReader
@@ -95,6 +102,16 @@ SEARCH_MIN_AREA = 12
 SEARCH_BLOBS = 6  # largest blobs a view offers a full-frame search
 # A track starts (or restarts) only from blobs showing at least a third of their outline [deg].
 START_ARC_DEG = 120.0
+# The marker's own colour, learned from the inner part of its confirmed whole images: pixels
+# within this fraction of the predicted radius of the measured centre (the rim is shaded and
+# mixed with the background), the weight of a new frame in the running statistics, the floor
+# of the colour covariance [RGB units²] (8-bit quantisation and compression), and the gate:
+# χ² with 3 degrees of freedom at 99 %.
+COLOUR_CORE = 0.7
+COLOUR_RATE = 0.2
+COLOUR_FLOOR = 9.0
+COLOUR_GATE = 11.3
+_GROW = np.ones((5, 5), np.uint8)  # the marker's colour is taken within 2 px of its pixels
 # Fewest markers that start the tracks when none is tracked: one blob of a marker's colour,
 # alone, is no more the hand than any marker-coloured object in the scene.
 MIN_START_MARKERS = 2
@@ -186,6 +203,8 @@ class _MarkerTrack:
         self.unseen = 0  # consecutive frames without a measurement
         self.tentative = 0  # frames still to confirm a track a search restarted
         self.age = 0  # frames since the track started
+        self.colour: tuple[np.ndarray, np.ndarray] | None = None  # (mean, second moment) [RGB]
+        self.colour_inverse: np.ndarray | None = None
         self.carried = False
         self.kappa = np.ones(n_views)  # fill ratio κ of a whole blob, per view
 
@@ -278,9 +297,17 @@ class StereoTracker:
                 labels = window.crop(self._frame_labels[v])
             else:
                 labels = self.model.marker_labels(crop)
+            mask = labels == m + 1
+            track = self.tracks[m]
+            if self._frame_labels is None and track.colour is not None:
+                # The pixels of the marker's own colour as its confirmed images showed it.
+                d = crop.reshape(-1, 3).astype(np.float32) - track.colour[0].astype(np.float32)
+                d2 = np.einsum("ij,jk,ik->i", d, track.colour_inverse.astype(np.float32), d)
+                near = cv2.dilate(mask.view(np.uint8), _GROW).astype(bool)
+                mask |= near & (d2 <= COLOUR_GATE).reshape(mask.shape)
             # Scattered neighbours of a broad cluster (shaded objects, compression bleed) are
             # no round blob of the marker's size: the measurement rejects them.
-            out.append(find_blobs(labels == m + 1, window, min_area or self.config.min_area))
+            out.append(find_blobs(mask, window, min_area or self.config.min_area))
         return out
 
     def _pair_consistent(self, pixels: np.ndarray, covariances: np.ndarray,
@@ -522,6 +549,32 @@ class StereoTracker:
 
         return list(min(options, key=score)[0])
 
+    def _learn_colour(self, m: int, frames, chosen: list[_Candidate | None], images) -> None:
+        """Updates the marker's colour statistics from the core of its whole images."""
+        track = self.tracks[m]
+        if any(c is None or c.measurement.kind != "whole" for c in chosen):
+            return
+        pixels = []
+        for frame, cand, im in zip(frames, chosen, images):
+            r = COLOUR_CORE * im.radius
+            u, v = cand.measurement.centre
+            h, w = frame.shape[:2]
+            x0, x1 = max(int(u - r), 0), min(int(u + r) + 2, w)
+            y0, y1 = max(int(v - r), 0), min(int(v + r) + 2, h)
+            ys, xs = np.mgrid[y0:y1, x0:x1]
+            inside = (xs - u) ** 2 + (ys - v) ** 2 <= r * r
+            pixels.append(frame[y0:y1, x0:x1][inside])
+        px = np.concatenate(pixels).astype(float)
+        if len(px) < 6:
+            return
+        mean, moment = px.mean(axis=0), px.T @ px / len(px)
+        if track.colour is not None:
+            mean = track.colour[0] + COLOUR_RATE * (mean - track.colour[0])
+            moment = track.colour[1] + COLOUR_RATE * (moment - track.colour[1])
+        track.colour = (mean, moment)
+        cov = moment - np.outer(mean, mean) + np.eye(3) * COLOUR_FLOOR
+        track.colour_inverse = np.linalg.inv(cov)
+
     def _learn_fill(self, m: int, chosen: list[_Candidate | None]) -> None:
         """Updates the marker's fill ratio κ from blobs that show the whole outline (the
         running mean of their fill)."""
@@ -594,6 +647,8 @@ class StereoTracker:
                     status[m] = MEASURED_BOTH if n_views >= 2 else MEASURED_ONE
                     track.unseen = 0
                     self._learn_fill(m, chosen)
+                    if not track.tentative and n_views == C:
+                        self._learn_colour(m, frames, chosen, images)
                 else:
                     status[m] = PREDICTED
                     track.unseen += 1
