@@ -30,8 +30,29 @@ how round the blob must be. Against it each blob is one of:
   the same colour, or not a marker), points outside the fitted circle, or an arc too short
   (``MIN_ARC_DEG``) to fix a centre.
 
+**Edges** (with the frame, :func:`fit_edges`). Colour segmentation loses what is too dark:
+under light from above a sphere's lower rim is dim, so its segmented disc is round but ~7 %
+smaller and 0.6–1.3 px higher than the marker's image, and passes as whole with a biased
+centroid (measured on the ``lab`` conditions against truth). So, wherever the segmentation
+may miss the rim (a cut blob, a whole one whose fill is under ``EDGE_KAPPA``, a blob whose
+outline fixes no circle), the centre is placed on the image's true edges instead. 32 rays
+cross the predicted outline about a start centre (the prediction first, then the blob's
+centroid or arc centre). Along each, in linear light (the sRGB transfer function of IEC
+61966-2-1: a boundary pixel is an area mix of two radiances there, not in the encoded
+values), a pixel p is unmixed as a m̂ + β B: the marker's colour direction m̂ (its blob's
+mean) at any brightness a, since shading dims a rim but keeps its hue, and the background B
+sampled 2–2.5 px outside. The marker's cover is 1 − β, and its edge is the outermost fall of
+the cover through 50 %. Where B is dark or of the marker's hue and nothing unmixes, a dark
+background still gives a brightness step from the marker 1.5 px inside. With the radius
+fixed, the edge offsets t ≈ n · δc give the centre's shift by least squares, the rays whose
+edges lie off the fitted outline (an occluder's boundary, a terminator) left out. A fit must
+keep the blob's outline inside its own, put ``MIN_EDGE_RAYS`` rays on an arc of
+``MIN_EDGE_ARC_DEG`` (``MIN_WHOLE_EDGE_ARC_DEG`` for a whole blob), and distinct fits from
+other starts with nearly as many rays widen its covariance. It measures the shaded ``lab``
+markers to 0.2 px RMS against truth, against 0.9 px for the outline alone.
+
 Areas are pixel counts, lengths in [px]. Cost: ~20 µs for a whole blob (one contour), up
-to ~0.5 ms for a cut one (the candidate pairs).
+to ~0.5 ms for a cut one (the candidate pairs), ~0.2 ms more for the edges.
 """
 
 from __future__ import annotations
@@ -101,12 +122,14 @@ EDGE_GATE = 0.75  # [px] a ray's edge farther than this from the fitted outline 
 EDGE_START_GATE = 1.5  # [px] ... and, before the first fit, from the starting outline
 EDGE_START_MERGE = 0.5  # [px] starts this close give the same fit: one is tried
 EDGE_RIVAL_FRACTION = 0.7  # fits with this fraction of the best's rays on their outline are its rivals
-MIN_EDGE_RAYS = 8  # fewer true-edge rays fix no centre
-# ... nor rays spanning a shorter arc [deg]: a cut marker's visible arc, and a whole one's
-# (where the background takes no unmixing all round, a short arc of the lit side is less sure of
-# the centre than the blob's centroid).
-MIN_EDGE_ARC_DEG = 100.0
-MIN_WHOLE_EDGE_ARC_DEG = 180.0
+# Fewest rays on the fitted outline, and the shortest arc [deg] they span, that fix a centre
+# (10 rays, 120 deg: the old arc fit's 8 points and 100 deg let a fit that followed a drifting
+# prediction past, measured on the lab insert demo). A whole blob needs more: where the
+# background takes no unmixing all round (a white marker on grey), the step edges left lie on
+# the dark side and the blob's centroid is the surer (measured on the clean pick_place demo).
+MIN_EDGE_RAYS = 10
+MIN_EDGE_ARC_DEG = 120.0
+MIN_WHOLE_EDGE_ARC_DEG = 240.0
 EDGE_SIGMA_FLOOR = 0.1  # [px] least noise of a ray's edge (rasterisation, blur)
 # IEC 61966-2-1 transfer function: 8-bit sRGB to linear light (cameras encode their output so).
 _V = np.arange(256) / 255.0
@@ -231,7 +254,7 @@ def measure_blob(
         # From the prediction (and the centroid): the segmentation misses the rim, or the
         # outline is cut.
         starts = [predicted.centre, whole.centre if whole is not None else np.asarray(blob.centroid, float)]
-        fit = fit_edges(image, predicted, blob, starts)
+        fit = fit_edges(image, predicted, blob, starts, points)
         if fit is not None and (whole is None or fit.arc_deg >= MIN_WHOLE_EDGE_ARC_DEG):
             covariance = fit.covariance + np.eye(2) * pixel_sigma**2
             if whole is not None:
@@ -244,7 +267,7 @@ def measure_blob(
         return cut
     # The arc's circle is a start of its own: with the prediction far off (a track resumed
     # after an occlusion) it may be the only one near the marker.
-    fit = fit_edges(image, predicted, blob, [cut.centre])
+    fit = fit_edges(image, predicted, blob, [cut.centre], points)
     if fit is None:
         return cut
     return cut._replace(centre=fit.centre, covariance=fit.covariance + np.eye(2) * pixel_sigma**2,
@@ -364,7 +387,8 @@ def _fit_arc(
 
 
 def fit_edges(
-    image: np.ndarray, predicted: SphereImage, blob: Blob, starts: list[np.ndarray]
+    image: np.ndarray, predicted: SphereImage, blob: Blob, starts: list[np.ndarray],
+    outline: np.ndarray | None = None,
 ) -> EdgeFit | None:
     """The centre of the predicted outline placed on the true edges of a marker's image.
 
@@ -382,8 +406,11 @@ def fit_edges(
         predicted: The marker's predicted image (its shape and size are used).
         blob: The blob (its pixels give the marker's colour).
         starts: Centres [px] to start from, the prediction first; the fit with the most rays
-            on its outline wins, unless a distinct one fits nearly as well (then the one
-            nearest the first start, its covariance widened by their scatter).
+            on its outline wins, its covariance widened by the scatter of distinct fits with
+            nearly as many.
+        outline: (n, 2) outline points of the blob in [px]: a fit that leaves one of them
+            outside its outline (by ``OUTSIDE_TOL``) is no fit, since a marker's pixels lie
+            within its image.
 
     Returns:
         The :class:`EdgeFit`, or None when too few rays, or too short an arc, show an edge.
@@ -415,6 +442,10 @@ def fit_edges(
             continue
         tried.append(start)
         fit = _fit_edges_from(linear, offset, start, S, normals, m_hat)
+        if fit is not None and outline is not None:
+            S_inv, r = _inverse(S)
+            if np.max(np.linalg.norm((outline - fit.centre) @ S_inv.T, axis=1)) * r > r + OUTSIDE_TOL:
+                fit = None
         if fit is not None:
             fits.append(fit)
             if len(tried) == 1 and fit.rays >= EDGE_SURE_RAYS:
@@ -423,17 +454,14 @@ def fit_edges(
         return None
     most = max(f.rays for f in fits)
     # Distinct outlines that fit nearly as well (a marker cut by two straight edges can pass
-    # for an arc): the one nearest the first start is taken, and the others' scatter about it
-    # joins its covariance, so the filter leans on the prediction and the other view.
+    # for an arc): their scatter about the best joins its covariance, so the filter leans on
+    # the prediction and the other view.
     rivals = [f for f in fits if f.rays >= EDGE_RIVAL_FRACTION * most]
     best = max(rivals, key=lambda f: f.rays)
-    distinct = [f for f in rivals if np.linalg.norm(f.centre - best.centre) > EDGE_GATE]
-    if not distinct:
+    if all(np.linalg.norm(f.centre - best.centre) <= EDGE_GATE for f in rivals):
         return best
-    prior = np.asarray(starts[0], float)
-    chosen = min(rivals, key=lambda f: float(np.linalg.norm(f.centre - prior)))
-    spread = np.mean([np.outer(f.centre - chosen.centre, f.centre - chosen.centre) for f in rivals], axis=0)
-    return chosen._replace(covariance=chosen.covariance + spread)
+    spread = np.mean([np.outer(f.centre - best.centre, f.centre - best.centre) for f in rivals], axis=0)
+    return best._replace(covariance=best.covariance + spread)
 
 
 def _ray_edges(linear: np.ndarray, offset: np.ndarray, centre: np.ndarray, S: np.ndarray,
