@@ -16,11 +16,14 @@ cluster seeded at a marker colour belongs to the marker whose nominal colour is 
 fitted centre, if within ``NEAR_NOMINAL`` (a marker may own several: its own, and the seed
 of an absent marker that settled on its brighter side), or to the marker whose candidate
 pixels (within ``NEAR_NOMINAL`` of its colour) it holds for the most part (a marker shaded
-deep on one side pulls its cluster's centre towards dark); a background cluster belongs to
-no marker. Whatever the clusters, a pixel within ``CORE_RADIUS`` of a marker's nominal colour
-(and nearer it than any other marker's) is that marker's. A marker is *present* if it owns a
-cluster or its colour core holds pixels, and at least ``MIN_PRESENT_PIXELS`` pixels are
-taken as it; an absent marker gets no pixels at all.
+deep on one side pulls its cluster's centre towards dark; under the lab lights the white
+index marker's cluster settles on the grey table beside it); a background cluster belongs to
+no marker. A pixel of a marker's cluster is the marker's within ``PIXEL_GATE`` of the
+cluster's centre, or, for a cluster owned by its share of the candidates, of the median of
+the marker's candidate pixels. Whatever the clusters, a pixel within ``CORE_RADIUS`` of a
+marker's nominal colour (and nearer it than any other marker's) is that marker's. A marker
+is *present* if it owns a cluster or its colour core holds pixels, and at least
+``MIN_PRESENT_PIXELS`` pixels are taken as it; an absent marker gets no pixels at all.
 :meth:`MarkerColourModel.candidates` counts the pixels of a later frame near an absent
 marker's colour, so that a tracker can fit again once the marker shows up.
 """
