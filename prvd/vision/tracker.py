@@ -109,6 +109,7 @@ START_ARC_DEG = 120.0
 # χ² with 3 degrees of freedom at 99 %.
 COLOUR_CORE = 0.7
 COLOUR_RATE = 0.2
+COLOUR_EVERY = 4  # frames between updates: exposure and light drift over seconds
 COLOUR_FLOOR = 9.0
 COLOUR_GATE = 11.3
 _GROW = np.ones((5, 5), np.uint8)  # the marker's colour is taken within 2 px of its pixels
@@ -299,12 +300,11 @@ class StereoTracker:
                 labels = self.model.marker_labels(crop)
             mask = labels == m + 1
             track = self.tracks[m]
-            if self._frame_labels is None and track.colour is not None:
+            if self._frame_labels is None and track.colour is not None and mask.any():
                 # The pixels of the marker's own colour as its confirmed images showed it.
-                d = crop.reshape(-1, 3).astype(np.float32) - track.colour[0].astype(np.float32)
-                d2 = np.einsum("ij,jk,ik->i", d, track.colour_inverse.astype(np.float32), d)
-                near = cv2.dilate(mask.view(np.uint8), _GROW).astype(bool)
-                mask |= near & (d2 <= COLOUR_GATE).reshape(mask.shape)
+                ring = cv2.dilate(mask.view(np.uint8), _GROW).astype(bool) & ~mask
+                d = crop[ring].astype(float) - track.colour[0]
+                mask[ring] = np.einsum("ij,jk,ik->i", d, track.colour_inverse, d) <= COLOUR_GATE
             # Scattered neighbours of a broad cluster (shaded objects, compression bleed) are
             # no round blob of the marker's size: the measurement rejects them.
             out.append(find_blobs(mask, window, min_area or self.config.min_area))
@@ -647,7 +647,8 @@ class StereoTracker:
                     status[m] = MEASURED_BOTH if n_views >= 2 else MEASURED_ONE
                     track.unseen = 0
                     self._learn_fill(m, chosen)
-                    if not track.tentative and n_views == C:
+                    if not track.tentative and n_views == C and (track.colour is None
+                                                                 or track.age % COLOUR_EVERY == 0):
                         self._learn_colour(m, frames, chosen, images)
                 else:
                     status[m] = PREDICTED
