@@ -366,3 +366,19 @@ def test_distinct_colours_match_numpy_unique(bin_levels, n):
     sums = np.stack([np.bincount(ref_inverse, weights=X[:, ch]) for ch in range(3)], axis=1)
     means = sums / ref_counts[:, None]
     np.testing.assert_allclose(colours, means, rtol=0, atol=1e-9)
+
+
+def test_hos_expansion_of_moved_clusters_equals_a_full_expansion():
+    """Within Steps III-IV only the clusters whose centres moved are expanded again; their
+    columns, and the others kept, must be those a full expansion gives, bit for bit."""
+    rng = np.random.default_rng(2)
+    X = np.clip(np.round(np.concatenate([rng.normal(m, 12, (400, 3)) for m in (60, 130, 200)])), 0, 255)
+    h = HOSClustering(3, seed=0).fit(X)
+    centres = h.centers_.copy()
+    centres[1] += [0.7, -0.3, 0.2]
+    h.centers_ = centres
+    h._expand()  # the moved cluster only
+    partial = h._coefficients.copy()
+    h._expanded = None
+    h._expand()  # every cluster
+    np.testing.assert_array_equal(partial, h._coefficients)

@@ -656,9 +656,9 @@ class HOSClustering(ColourClusterer):
         for j, (a0, a1, _) in enumerate(self.multi_indices_):
             groups.setdefault((int(a0), int(a1)), []).append(j)
         self._groups = [(a0, a1, np.array(rows)) for (a0, a1), rows in groups.items()]
-        self._group_matrix = np.zeros((len(self._groups), len(self.multi_indices_)))  # (G, K) 0/1
-        for g, (_, _, rows) in enumerate(self._groups):
-            self._group_matrix[g, rows] = 1.0
+        # The α listed group by group, and where each group starts, to sum within the groups.
+        self._group_order = np.concatenate([rows for _, _, rows in self._groups])
+        self._group_starts = np.cumsum([0] + [len(rows) for _, _, rows in self._groups[:-1]])
         self._group_first = np.array([a0 for a0, _, _ in self._groups])
         self._group_second = np.array([a1 for _, a1, _ in self._groups])
         # Products worth forming: He_0 = 1, and an inner sum of a group of order m is a constant.
@@ -672,6 +672,7 @@ class HOSClustering(ColourClusterer):
         self._correction_inner = np.flatnonzero(degree == 0)  # the outer product is 1
         self._poly = _polynomials(self.order)
         self._coefficients: np.ndarray | None = None  # (P, 2c) of ½ yᵀy and C_k in x̃
+        self._expanded: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # what they expand
         self.covariances_: np.ndarray | None = None
         self.hermite_coefficients_: np.ndarray | None = None
         self.n_outer_: int = 0
@@ -785,24 +786,44 @@ class HOSClustering(ColourClusterer):
         self._half_logdets = 0.5 * (logdets + 3.0 * math.log(2.0 * math.pi))  # ½ log det(2π R_k)
 
     def _expand(self) -> None:
-        """The coefficients over the monomials of x̃ of ½ yᵀy and C_k(y), every cluster k."""
+        """The coefficients over the monomials of x̃ of ½ yᵀy and C_k(y), every cluster k.
+
+        Within Steps III-IV only the centres move, and after a few steps most clusters keep
+        theirs: a cluster whose centre, whitener and coefficients are those of the last
+        expansion keeps its columns (every step below works cluster by cluster, so the
+        columns come out the same either way)."""
         if not self.fast or self.hermite_coefficients_ is None:
             return
-        P = self._poly
         c = self.n_clusters
+        last = self._expanded
+        if last is not None and last[0] is self._whiteners and last[1] is self.hermite_coefficients_:
+            ks = np.flatnonzero(np.any(self.centers_ != last[2], axis=1))
+        else:
+            ks = np.arange(c)
+            self._coefficients = np.empty((self._poly.P, 2 * c))
+        if len(ks):
+            quadratic, correction = self._expansion(ks)
+            self._coefficients[:, ks] = quadratic.T
+            self._coefficients[:, c + ks] = correction.T
+        self._expanded = (self._whiteners, self.hermite_coefficients_, self.centers_.copy())
+
+    def _expansion(self, ks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(len(ks), P) coefficients of ½ yᵀy and of C_k(y) over the monomials of x̃, clusters ks."""
+        P = self._poly
+        c = len(ks)
+        W = self._whiteners[ks]
         # y = W (x - μ) with x = 127.5 (x̃ + 1): y = A x̃ + b, A = 127.5 W, b = W (127.5 - μ);
         # lin[i, k] is the affine polynomial y_i of cluster k.
         lin = np.zeros((3, c, P.P))
-        lin[:, :, 0] = np.einsum("kij,kj->ik", self._whiteners, _OFFSET - self.centers_)
-        lin[:, :, P.unit] = _SCALE * np.swapaxes(self._whiteners, 0, 1)
+        lin[:, :, 0] = (W * (_OFFSET - self.centers_[ks])[:, None, :]).sum(axis=2).T
+        lin[:, :, P.unit] = _SCALE * np.swapaxes(W, 0, 1)
         he = np.stack(P.hermite(lin.reshape(3 * c, P.P))).reshape(self.order + 1, 3, c, P.P)  # He_n(y_i)
-        weights = self.hermite_coefficients_ / self._alpha_factorial  # (c, K)
+        weights = self.hermite_coefficients_[ks] / self._alpha_factorial  # (c, K)
         # C = Σ over the groups (α0, α1) of He_α0(y0) He_α1(y1) · Σ_α2 w_α He_α2(y2), all
         # groups and clusters in two stacked products.
-        a = self.multi_indices_
-        terms = weights.T[:, :, None] * he[a[:, 2], 2]  # (K, c, P): w_α He_α2(y2)
-        inner = (self._group_matrix @ terms.reshape(len(a), -1)).reshape(-1, P.P)
-        inner = inner.reshape(len(self._groups), c, P.P)
+        a = self.multi_indices_[self._group_order]
+        terms = weights.T[self._group_order, :, None] * he[a[:, 2], 2]  # (K, c, P): w_α He_α2(y2)
+        inner = np.add.reduceat(terms, self._group_starts, axis=0)  # (G, c, P)
         outer = np.empty_like(inner)
         g = self._outer_product
         first, second = he[self._group_first[g], 0], he[self._group_second[g], 1]
@@ -818,7 +839,7 @@ class HOSClustering(ColourClusterer):
         correction += inner[self._correction_inner].sum(axis=0)
         flat = lin.reshape(3 * c, P.P)
         quadratic = 0.5 * P.mul(flat, flat, (1, 1)).reshape(3, c, P.P).sum(axis=0)
-        self._coefficients = np.concatenate([quadratic.T, correction.T], axis=1)
+        return quadratic, correction
 
     def _polynomial_dissimilarity(self, monomials: np.ndarray) -> np.ndarray:
         c = self.n_clusters
