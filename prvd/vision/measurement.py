@@ -46,7 +46,7 @@ the cover through 50 %. Where B is dark or of the marker's hue and nothing unmix
 background still gives a brightness step from the marker 1.5 px inside. With the radius
 fixed, the edge offsets t ≈ n · δc give the centre's shift by least squares, the rays whose
 edges lie off the fitted outline (an occluder's boundary, a terminator) left out. A fit must
-keep the blob's outline inside its own, put ``MIN_EDGE_RAYS`` rays on an arc of
+hold every pixel of the blob within its outline, put ``MIN_EDGE_RAYS`` rays on an arc of
 ``MIN_EDGE_ARC_DEG`` (``MIN_WHOLE_EDGE_ARC_DEG`` for a whole blob), and distinct fits from
 other starts with nearly as many rays widen its covariance. It measures the shaded ``lab``
 markers to 0.2 px RMS against truth, against 0.9 px for the outline alone.
@@ -254,7 +254,7 @@ def measure_blob(
         # From the prediction (and the centroid): the segmentation misses the rim, or the
         # outline is cut.
         starts = [predicted.centre, whole.centre if whole is not None else np.asarray(blob.centroid, float)]
-        fit = fit_edges(image, predicted, blob, starts, points)
+        fit = fit_edges(image, predicted, blob, starts, contain=True)
         if fit is not None and (whole is None or fit.arc_deg >= MIN_WHOLE_EDGE_ARC_DEG):
             covariance = fit.covariance + np.eye(2) * pixel_sigma**2
             if whole is not None:
@@ -267,7 +267,7 @@ def measure_blob(
         return cut
     # The arc's circle is a start of its own: with the prediction far off (a track resumed
     # after an occlusion) it may be the only one near the marker.
-    fit = fit_edges(image, predicted, blob, [cut.centre], points)
+    fit = fit_edges(image, predicted, blob, [cut.centre], contain=True)
     if fit is None:
         return cut
     return cut._replace(centre=fit.centre, covariance=fit.covariance + np.eye(2) * pixel_sigma**2,
@@ -388,7 +388,7 @@ def _fit_arc(
 
 def fit_edges(
     image: np.ndarray, predicted: SphereImage, blob: Blob, starts: list[np.ndarray],
-    outline: np.ndarray | None = None,
+    contain: bool = False,
 ) -> EdgeFit | None:
     """The centre of the predicted outline placed on the true edges of a marker's image.
 
@@ -408,9 +408,9 @@ def fit_edges(
         starts: Centres [px] to start from, the prediction first; the fit with the most rays
             on its outline wins, its covariance widened by the scatter of distinct fits with
             nearly as many.
-        outline: (n, 2) outline points of the blob in [px]: a fit that leaves one of them
-            outside its outline (by ``OUTSIDE_TOL``) is no fit, since a marker's pixels lie
-            within its image.
+        contain: Whether a fit must hold every pixel of the blob within its outline (by
+            ``OUTSIDE_TOL``): a marker's pixels lie within its image, and a blob that does
+            not fit in the marker's outline is not the marker (or not it alone).
 
     Returns:
         The :class:`EdgeFit`, or None when too few rays, or too short an arc, show an edge.
@@ -434,6 +434,10 @@ def fit_edges(
         return None
     m_hat = colour / norm
     offset = np.array([x0, y0], float)
+    if contain:
+        ys, xs = np.nonzero(blob.mask)
+        pixels = np.stack([xs + bx0, ys + by0], axis=1).astype(float)
+        S_inv, r = _inverse(S)
     fits: list[EdgeFit] = []
     tried: list[np.ndarray] = []
     for start in starts:
@@ -442,9 +446,8 @@ def fit_edges(
             continue
         tried.append(start)
         fit = _fit_edges_from(linear, offset, start, S, normals, m_hat)
-        if fit is not None and outline is not None:
-            S_inv, r = _inverse(S)
-            if np.max(np.linalg.norm((outline - fit.centre) @ S_inv.T, axis=1)) * r > r + OUTSIDE_TOL:
+        if fit is not None and contain:
+            if np.max(np.linalg.norm((pixels - fit.centre) @ S_inv.T, axis=1)) * r > r + OUTSIDE_TOL:
                 fit = None
         if fit is not None:
             fits.append(fit)
