@@ -34,11 +34,11 @@ entries (the table's quantiles reach ±4.3 σ and its variance is exactly 1; the
 indices ``Generator.integers(0, 65536, dtype=uint16)`` draws, without its bookkeeping). That
 is six times faster than ``Generator.standard_normal``. The rest runs in OpenCV's kernels,
 which release the GIL (two views develop at once on two cores), ``BLOCK_ROWS`` rows at a
-time so that a block's passes stay in the core's cache: ``L += σ z`` in one pass, and white
-balance, scaling to the 16-bit grid, rounding and clipping in another. The images equal
-those of the whole-frame numpy passes this replaced but for rounding ties (3 values of a
-640×480 lab frame differ, by 1). Cost at 640×480 (one core, load ~8): about 1.5 ms per view
-without noise, 6 ms with noise (10–13 ms before).
+time so that a block's passes stay in the core's cache: ``L += σ z`` in one pass, white
+balance and scaling in another, then one gather that rounds, clips and encodes. The images
+equal those of the whole-frame numpy passes this replaced (every value of a 640×480 lab and
+hard frame, checked). Cost at 640×480 (one core, load ~7): about 1.5 ms per view without
+noise, 6 ms with noise (10–13 ms before).
 """
 
 from __future__ import annotations
@@ -79,6 +79,9 @@ SRGB_TO_LINEAR = _srgb_decode(np.arange(256) / 255.0).astype(np.float32)
 _LINEAR_LEVELS = 65535
 _LINEAR_TO_SRGB8 = np.round(255.0 * _srgb_encode(np.arange(_LINEAR_LEVELS + 1) / _LINEAR_LEVELS)) \
     .astype(np.uint8)
+# The same at half steps of the grid: entry j is the level of grid point (j + 1) // 2, so that
+# truncating 2 x to an index (one conversion, which the gather needs anyway) rounds x half up.
+_HALF_STEP_TO_SRGB8 = _LINEAR_TO_SRGB8[(np.arange(2 * _LINEAR_LEVELS + 1) + 1) // 2]
 # Normal quantiles at the centres of 65536 equal-probability cells, scaled to unit variance.
 _NORMAL = ndtri((np.arange(65536) + 0.5) / 65536)
 _NORMAL = (_NORMAL / _NORMAL.std()).astype(np.float32)
@@ -99,14 +102,13 @@ def to_linear(rgb: np.ndarray) -> np.ndarray:
 
 def to_srgb8(linear: np.ndarray, gains: tuple[float, float, float] = (1.0, 1.0, 1.0)) -> np.ndarray:
     """Linear light (H, W, 3), times per-channel ``gains`` and clipped to [0, 1], to a rounded
-    8-bit sRGB image.
+    8-bit sRGB image; ``linear`` is overwritten.
 
-    One OpenCV pass scales each channel to the 16-bit grid, rounds to nearest (ties to even:
-    a tie is an exact 16-bit half step, which no 8-bit level's light lands on) and saturates
-    to [0, 65535]; a table lookup then encodes.
+    One OpenCV pass scales each channel to half steps of the 16-bit grid; their truncation to
+    indices and a clipped table lookup round to the grid (half up), clip to [0, 1] and encode.
     """
-    scale = tuple(_LINEAR_LEVELS * float(g) for g in gains) + (0.0,)
-    return np.take(_LINEAR_TO_SRGB8, cv2.multiply(linear, scale, dtype=cv2.CV_16U))
+    cv2.multiply(linear, tuple(2.0 * _LINEAR_LEVELS * float(g) for g in gains) + (0.0,), dst=linear)
+    return np.take(_HALF_STEP_TO_SRGB8, linear.astype(np.intp), mode="clip")
 
 
 def vignetting_map(width: int, height: int, principal_point: tuple[float, float],
@@ -202,11 +204,9 @@ class Sensor:
         index = self.noise_indices(frame, linear.shape) if noisy else None
         block = (min(BLOCK_ROWS, h),) + linear.shape[1:]
         sigma, z = np.empty(block, np.float32), np.empty(block, np.float32)
-        codes = np.empty(block, np.uint16)
         if noisy and (self._read_variance is None or self._read_variance.shape != block):
             fw, g = cam.full_well_e, cam.gain
             self._read_variance = np.full(block, (g * cam.read_noise_e / fw) ** 2, np.float32)
-        scale = tuple(_LINEAR_LEVELS * g for g in self.wb) + (0.0,)
         for r0 in range(0, h, BLOCK_ROWS):
             r1 = min(h, r0 + BLOCK_ROWS)
             light, n = linear[r0:r1], r1 - r0
@@ -223,9 +223,7 @@ class Sensor:
                 # The raw signal clips at full scale before white balance (a gain >= 1 clips it
                 # in the encoding anyway).
                 np.minimum(light, np.float32(1.0), out=light)
-            # White balance, the 16-bit grid, rounding and clipping to [0, 1] in one pass.
-            cv2.multiply(light, scale, dst=codes[:n], dtype=cv2.CV_16U)
-            np.take(_LINEAR_TO_SRGB8, codes[:n], out=rgb[r0:r1])
+            rgb[r0:r1] = to_srgb8(light, self.wb)  # white balance, clipping and encoding
         if cam.jpeg_quality > 0:
             ok, buf = cv2.imencode(".jpg", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR),
                                    [cv2.IMWRITE_JPEG_QUALITY, int(cam.jpeg_quality)])
