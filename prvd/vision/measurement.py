@@ -52,7 +52,7 @@ other starts with nearly as many rays widen its covariance. It measures the shad
 markers to 0.2 px RMS against truth, against 0.9 px for the outline alone.
 
 Areas are pixel counts, lengths in [px]. Cost: ~20 µs for a whole blob (one contour), up
-to ~0.5 ms for a cut one (the candidate pairs), ~0.2 ms more for the edges.
+to ~0.5 ms for a cut one (the candidate pairs), ~0.3 ms more for the edges (CPU time).
 """
 
 from __future__ import annotations
