@@ -13,6 +13,14 @@ import numpy as np
 
 from . import __version__
 from .command import (
+    BASELINE,
+    DEMOS,
+    FOVY,
+    FPS,
+    LAYOUT_SEED,
+    PIXELS,
+    SEED,
+    VERGENCE,
     Bounded,
     Command,
     Console,
@@ -28,16 +36,6 @@ from .schema import dumps
 
 # The bounds of the numeric options (README, "Bounds of the options"); argparse refuses a
 # value outside them, or NaN or infinity, with exit 2 before any work.
-DEMOS = Bounded(int, 1, 1000, reason="a set for learning has a handful; 1000 demos take hours to render")
-SEED = Bounded(int, 0, (2**32 - 1000) // 1000, reason="demo i uses seed*1000 + i, a 32-bit seed")
-LAYOUT_SEED = Bounded(int, 0, 2**32 - 1, reason="a 32-bit seed")
-FPS = Bounded(float, 1, 240, "Hz", "240 Hz is a fast machine-vision camera; every frame is rendered")
-# 4096 px: a 4K sensor's width; the renderer's framebuffer (and a lens-distortion canvas up
-# to 1.5x wider) stays within what Mesa's EGL allocates here (16384 px; 32768 fails).
-PIXELS = Bounded(int, 16, 4096, "px", "from a tiny view to a 4K sensor")
-FOVY = Bounded(float, 1, 170, "deg", "a pinhole camera's field of view")
-BASELINE = Bounded(float, 0.01, 2, "m", "the cameras stand around one workcell")
-VERGENCE = Bounded(float, 0, 89, "deg", "the optical axes must still cross in front of the rig")
 CLUSTERS = Bounded(int, 2, 64, reason="each pixel is scored against every cluster, 11 by default")
 # The HOS expansion has (m+1)(m+2)(m+3)/6 Hermite terms: 35 at m = 4, 165 at m = 8; a
 # cluster's few hundred pixels give no usable moments of higher order.
@@ -358,6 +356,9 @@ def _execute(args: argparse.Namespace, console: Console) -> int:
                             f"{shown} or leave --task out")
         task = shown
     program = load_program(args.program)
+    if not any(c.keyword == "MOVE" for c in program.commands):
+        raise PrvdError(f"{args.program}: holds no MOVE ({len(program.commands)} commands); a program "
+                        "to execute moves the arm: add a MOVE to its first pose")
     path = LearnedPath.load(args.path) if args.path else None
     with write_atomic(args.video) if args.video else _nothing() as video:
         report = execute_program(program, args.robot, task, layout=layout, learned_path=path, seed=args.seed,

@@ -37,7 +37,10 @@ from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from .errors import OutputExistsError, PrvdError
+from .schema import dumps
 
 MANIFEST = ".prvd-outputs.json"
 MANIFEST_FORMAT = "prvd-outputs/1"
@@ -175,7 +178,7 @@ def read_manifest(folder: str | os.PathLike) -> dict[str, dict]:
 def _write_manifest(folder: Path, entries: dict[str, dict]) -> None:
     doc = {"format": MANIFEST_FORMAT, "entries": dict(sorted(entries.items()))}
     with write_atomic(folder / MANIFEST) as tmp:
-        tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        tmp.write_text(dumps(doc, str(folder / MANIFEST)), encoding="utf-8")
 
 
 def _demo_problem(folder: Path) -> str | None:
@@ -260,6 +263,11 @@ def _why_not_ours(path: Path, manifest: dict[str, dict] | None) -> str | None:
     if entry.get("size") != path.stat().st_size or entry.get("sha256") != _sha256(path):
         return "was changed since prvd wrote it"
     return None
+
+
+def not_prvd_output(path: str | os.PathLike) -> str | None:
+    """Why prvd did not write ``path`` (``"is a symbolic link"``, for a message), or None if it did."""
+    return _not_ours(Path(path))
 
 
 def is_prvd_output(path: str | os.PathLike) -> bool:
@@ -449,6 +457,12 @@ def write_atomic(path: str | os.PathLike) -> Iterator[Path]:
         remove_empty_folders(created)
 
 
+def missing_folders(folders: Iterable[str | os.PathLike]) -> list[Path]:
+    """The topmost missing folder on the way to each of ``folders`` (what ``mkdir -p`` would
+    create), for :func:`remove_empty_folders` to remove if the work leaves them empty."""
+    return _missing_folders(map(Path, folders))
+
+
 def _missing_folders(folders: Iterable[Path]) -> list[Path]:
     """The topmost missing folder on the way to each of ``folders`` (what mkdir -p would create)."""
     missing = []
@@ -518,6 +532,25 @@ class Bounded:
             raise argparse.ArgumentTypeError(f"{text} is {side}{self._unit()}; valid: {self.range}{why}")
         return value
 
+    def check(self, value: object, what: str) -> int | float:
+        """``value`` given through the Python API, checked as the option would be.
+
+        Args:
+            value: The value.
+            what: Its name, for the message (``fps``, ``rig.width``).
+
+        Raises:
+            PrvdError: ``value`` is not a number of this kind, is NaN or infinite, or lies
+                outside the bounds; the message names ``what`` and the valid range.
+        """
+        kinds = (int, np.integer) if self.kind is int else (int, float, np.integer, np.floating)
+        if isinstance(value, bool) or not isinstance(value, kinds):
+            raise PrvdError(f"{what} = {value!r} is not {self._article()}; valid: {self.range}")
+        try:
+            return self(repr(self.kind(value)))
+        except argparse.ArgumentTypeError as exc:
+            raise PrvdError(f"{what} = {exc}") from None
+
     def _article(self) -> str:
         return "an integer" if self.kind is int else "a number"
 
@@ -542,6 +575,19 @@ class Bounded:
         tail = f"; default: {default}" if default is not None else ""
         return f"{text} ({self.range}{tail})"
 
+
+# The bounds of the options that the command line and the Python API share (README, "Bounds
+# of the options"): prvd.sim.generate checks its arguments against the same ones.
+DEMOS = Bounded(int, 1, 1000, reason="a set for learning has a handful; 1000 demos take hours to render")
+SEED = Bounded(int, 0, (2**32 - 1000) // 1000, reason="demo i uses seed*1000 + i, a 32-bit seed")
+LAYOUT_SEED = Bounded(int, 0, 2**32 - 1, reason="a 32-bit seed")
+FPS = Bounded(float, 1, 240, "Hz", "240 Hz is a fast machine-vision camera; every frame is rendered")
+# 4096 px: a 4K sensor's width; the renderer's framebuffer (and a lens-distortion canvas up
+# to 1.5x wider) stays within what Mesa's EGL allocates here (16384 px; 32768 fails).
+PIXELS = Bounded(int, 16, 4096, "px", "from a tiny view to a 4K sensor")
+FOVY = Bounded(float, 1, 170, "deg", "a pinhole camera's field of view")
+BASELINE = Bounded(float, 0.01, 2, "m", "the cameras stand around one workcell")
+VERGENCE = Bounded(float, 0, 89, "deg", "the optical axes must still cross in front of the rig")
 
 def add_commands(subparsers: argparse._SubParsersAction, commands: Iterable[Command]) -> None:
     """Adds each command's parser, with ``-q``/``--quiet`` where it has one."""

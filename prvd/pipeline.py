@@ -65,7 +65,9 @@ def _tracks_of(demo: DemoReader, tracks_dir: str | Path | None):
 
     existing = demo.path / "tracks.npz"
     if existing.is_file():
-        return Tracks.load(existing)
+        tracks = Tracks.load(existing)
+        tracks.check_demo(demo.markers.names, demo.n_frames, str(existing))
+        return tracks
     from .vision import track_demo
 
     tracks = track_demo(demo)

@@ -9,7 +9,6 @@ wherever a marker has an estimate (status below 3) and within
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -101,13 +100,35 @@ class Tracks:
         return cls(time=arrays["time"], marker_names=arrays["marker_names"], position=position,
                    status=status.astype(np.uint8), covariance=arrays["covariance"])
 
+    def check_demo(self, marker_names, n_frames: int, where: str) -> None:
+        """Checks that these tracks are of a demo whose ``markers.json`` names ``marker_names``
+        and whose ``meta.json`` counts ``n_frames`` frames.
+
+        Args:
+            marker_names: The demo's marker names, in markers.json's order.
+            n_frames: The demo's frame count.
+            where: The tracks file, for the message.
+
+        Raises:
+            DatasetError: The marker names or the frame count differ; the message gives both.
+        """
+        ours, theirs = [str(n) for n in self.marker_names], [str(n) for n in marker_names]
+        if ours != theirs:
+            raise DatasetError(f"{where}: marker_names: {', '.join(ours)}; expected the demo's markers.json "
+                               f"names in its order, {', '.join(theirs)} (tracks of another demo or glove?)")
+        if len(self.time) != n_frames:
+            raise DatasetError(f"{where}: time: holds {len(self.time)} frames; expected the demo's "
+                               f"{n_frames} (meta.json's frames): tracks of another demo, or cut short?")
+
 
 def _atomic(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
+    """Writes ``path`` through a hidden temporary file beside it and a rename. ``open`` creates
+    it with the usual permissions (0666 less the umask; ``mkstemp`` would make it 0600)."""
+    tmp = path.with_name(f".{path.name}.partial")
     try:
-        with os.fdopen(fd, "wb") as f:
+        with open(tmp, "wb") as f:
             write(f)
         os.replace(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise

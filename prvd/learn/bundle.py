@@ -47,7 +47,6 @@ from __future__ import annotations
 
 import itertools
 import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -445,13 +444,13 @@ class TrajectoryBundle:
             s_demo=self.alignment.s_demo, aligned_points=self.alignment.points,
             alignment_cost=self.alignment.cost,
         )
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
+        tmp = path.with_name(f".{path.name}.partial")  # open() gives 0666 less the umask; mkstemp 0600
         try:
-            with os.fdopen(fd, "wb") as f:
+            with open(tmp, "wb") as f:
                 np.savez_compressed(f, **arrays)
             os.replace(tmp, path)
         except BaseException:
-            Path(tmp).unlink(missing_ok=True)
+            tmp.unlink(missing_ok=True)
             raise
         return path
 

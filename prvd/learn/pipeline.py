@@ -44,6 +44,9 @@ from .spline import SmoothingSpline, fit_smoothing_spline
 
 PATH_RATE = 60.0  # [Hz] sampling of the learned path
 ALIGN_POSITION_WEIGHT = 3.0  # [1/s] weight of position against velocity in the warp
+# Frames a demonstration needs: velocities by finite differences need two, and the cubic
+# smoothing spline of eq. 1 has a curvature to weigh only from four; the gap filler needs as many.
+MIN_FRAMES = 4
 
 
 @dataclass(frozen=True)
@@ -124,8 +127,9 @@ def _fill_gaps(e: EffectorTrajectory) -> EffectorTrajectory:
     """Linear interpolation of invalid frames (lost markers) from the valid ones."""
     if e.valid.all():
         return e
-    if e.valid.sum() < 4:
-        raise PrvdError("a demonstration has fewer than 4 frames with thumb, index and wrist markers")
+    if e.valid.sum() < MIN_FRAMES:
+        raise PrvdError(f"a demonstration has fewer than {MIN_FRAMES} frames with thumb, index and wrist "
+                        "markers")
     t, v = e.time, e.valid
     fill = lambda a: np.stack([np.interp(t, t[v], a[v, k]) for k in range(a.shape[1])], axis=1)  # noqa: E731
     q = fill(e.quat)
@@ -154,6 +158,10 @@ def effector_from_demo(
     else:
         e = effector_from_tracks(tracks, where=str(demo.path), grip=grip)
         names, pos = list(tracks.marker_names), tracks.position
+    if len(e.time) < MIN_FRAMES:
+        source = "truth.npz" if tracks is None else "its tracks"
+        raise LearnError(f"{demo.path}: {source} hold {len(e.time)} frame{'s' if len(e.time) != 1 else ''}; "
+                         f"learning needs at least {MIN_FRAMES} frames per demonstration")
     features = {}
     for f in grip.markers:
         p = pos[:, names.index(f)]
@@ -175,6 +183,10 @@ def learn(
     """
     if len(effectors) < 1:
         raise PrvdError("learning needs at least one demonstration")
+    for i, e in enumerate(effectors):
+        if len(e.time) < MIN_FRAMES:
+            raise LearnError(f"demonstration {i}: {len(e.time)} frames; learning needs at least "
+                             f"{MIN_FRAMES} frames per demonstration")
     features_dtw = [
         np.hstack([np.gradient(e.position, e.time, axis=0),
                    ALIGN_POSITION_WEIGHT * (e.position - e.position.mean(axis=0))])

@@ -108,6 +108,12 @@ _OTHER_LANGUAGES = {
 }
 
 
+# Commands a program may hold: a learned program has tens and a hand-written one hundreds;
+# `prvd execute` plans and simulates each in turn, at about 20 ms of CPU time for a 5 cm MOVE,
+# so 10,000 run for minutes, and a million lines (hours) is a generated file gone wrong.
+MAX_COMMANDS = 10_000
+
+
 def parse_program(text: str, path: str | os.PathLike[str] = "<string>") -> Program:
     """Parses ``*.prvd`` text.
 
@@ -155,6 +161,10 @@ def parse_program(text: str, path: str | os.PathLike[str] = "<string>") -> Progr
             command = cls.from_args(_parse_numbers(cls, tokens[1:]))
         except (_Error, ProgramValueError) as exc:
             raise ProgramSyntaxError(path, number, str(exc)) from None
+        if len(commands) == MAX_COMMANDS:
+            raise ProgramSyntaxError(path, number, f"more than {MAX_COMMANDS} commands; a program holds at "
+                                     f"most {MAX_COMMANDS} (a learned one has tens; each is planned and "
+                                     "simulated in turn): split it")
         have_move = have_move or keyword == "MOVE"
         commands.append(command)
         comments.append(comment.strip() or None)

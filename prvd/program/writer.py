@@ -12,7 +12,6 @@ command has a comment, two spaces, ``# `` and the comment. So
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -79,19 +78,15 @@ def write_text_atomic(path: Path, text: str) -> None:
     Raises:
         ProgramFileError: The folder does not exist or cannot be written; nothing is left behind.
     """
+    # open() creates the file with the usual permissions (0666 less the umask); mkstemp's are 0600.
+    tmp = path.with_name(f".{path.name}.partial")
     try:
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
-    except OSError as exc:
-        raise ProgramFileError(f"cannot write {path}: {exc.strerror or exc}") from None
-    try:
-        if hasattr(os, "fchmod"):
-            os.fchmod(fd, 0o644)  # mkstemp makes 0600; a program is an ordinary file
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+        with open(tmp, "w", encoding="utf-8", newline="\n") as f:
             f.write(text)
         os.replace(tmp, path)
     except OSError as exc:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise ProgramFileError(f"cannot write {path}: {exc.strerror or exc}") from None
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise

@@ -32,7 +32,20 @@ import mujoco
 import numpy as np
 
 from .. import __version__
-from ..command import OutputFolder, check_folder
+from ..command import (
+    BASELINE,
+    DEMOS,
+    FOVY,
+    FPS,
+    PIXELS,
+    SEED,
+    VERGENCE,
+    OutputFolder,
+    check_folder,
+    missing_folders,
+    not_prvd_output,
+    remove_empty_folders,
+)
 from ..demo import DEMO_FORMAT, frame_name, write_json
 from ..errors import OutputExistsError, PrvdError
 from ..markers import save_markers
@@ -583,14 +596,19 @@ def generate_demo(
     script_for(task)
     if video not in VIDEO_FORMATS:
         raise PrvdError(f"unknown view format {video!r}; valid: {', '.join(VIDEO_FORMATS)}")
-    if fps <= 0:
-        raise PrvdError(f"fps must be positive, got {fps}")
-    _check_layout_seed(layout_seed)
     rig = rig or StereoRigSpec()
+    _check_arguments(fps, rig, layout_seed)
     conditions = _checked_conditions(conditions, rig)
     out = Path(out)
-    if out.exists() and not overwrite:
-        raise OutputExistsError(f"{out} exists; pass overwrite=True (--overwrite) to replace it")
+    if out.exists() or out.is_symlink():
+        if not overwrite:
+            raise OutputExistsError(f"{out} exists; pass overwrite=True (--overwrite) to replace it")
+        # The rule of every command (prvd.command): only a demo dir prvd wrote may be replaced.
+        reason = not_prvd_output(out)
+        if reason is not None:
+            raise OutputExistsError(f"{out} {reason}; overwrite=True replaces only a demo dir prvd "
+                                    "wrote: move it away or choose another folder")
+    created = missing_folders([out.parent])
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.parent / f".{out.name}.partial"
     if tmp.exists():
@@ -604,6 +622,7 @@ def generate_demo(
         tmp.rename(out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
+        remove_empty_folders(created)
         raise
     return out
 
@@ -614,6 +633,23 @@ def _checked_conditions(conditions: str | Path | Conditions | None, rig: StereoR
     check_lens(conditions.camera, intrinsics_from_fovy(rig.fovy_deg, rig.width, rig.height), rig.width,
                rig.height)
     return conditions
+
+
+def _check_arguments(fps: float, rig: StereoRigSpec, layout_seed: int | None) -> None:
+    """Checks the API's arguments against the bounds of ``prvd generate``'s options (the same
+    :class:`prvd.command.Bounded` constants), before anything is written.
+
+    Raises:
+        PrvdError: A value outside its bounds, named with its argument.
+    """
+    FPS.check(fps, "fps")
+    PIXELS.check(rig.width, "rig.width")
+    PIXELS.check(rig.height, "rig.height")
+    FOVY.check(rig.fovy_deg, "rig.fovy_deg")
+    BASELINE.check(rig.baseline, "rig.baseline")
+    if rig.vergence_deg is not None:
+        VERGENCE.check(rig.vergence_deg, "rig.vergence_deg")
+    _check_layout_seed(layout_seed)
 
 
 def _check_layout_seed(layout_seed: int | None) -> None:
@@ -672,12 +708,13 @@ def generate_demos(
     script_for(task)
     if video not in VIDEO_FORMATS:
         raise PrvdError(f"unknown view format {video!r}; valid: {', '.join(VIDEO_FORMATS)}")
-    if demos < 1:
-        raise PrvdError(f"demos must be at least 1, got {demos}")
-    _check_layout_seed(layout_seed)
+    DEMOS.check(demos, "demos")
+    SEED.check(seed, "seed")
+    _check_arguments(fps, rig or StereoRigSpec(), layout_seed)
     conditions = _checked_conditions(conditions, rig or StereoRigSpec())
     out = Path(out)
     old = _check_output(out, overwrite)
+    created = missing_folders([out])
     out.mkdir(parents=True, exist_ok=True)
 
     bar = None
@@ -701,6 +738,7 @@ def generate_demos(
     finally:
         if bar is not None:
             bar.close()
+        remove_empty_folders(created)  # a failed first demo leaves no empty set behind
     for stale in old:
         if stale not in paths:
             shutil.rmtree(stale)
