@@ -287,6 +287,9 @@ def _array(key, value):
     return _npz_edit(lambda a: dict(a, **{key: value(a[key])}))
 
 
+_PER_FRAME = ("time", "position", "status", "covariance")  # tracks.npz's arrays with a frame axis
+
+
 def _position_at(value, status=None):
     def edit(a):
         p = a["position"].copy()
@@ -349,6 +352,19 @@ NPZ_CASES = [
      r"covariance: has shape .* expected \(F, M, 3, 3\)"),
     ("tracks-frames-disagree", "tracks.npz", _array("time", lambda v: v[:-2]),
      r"position: has shape .* expected F = \d+"),
+    ("tracks-one-frame", "tracks.npz", _npz_edit(lambda a: dict(a, **{k: a[k][:1] for k in _PER_FRAME})),
+     r"time: holds 1 frames; expected the demo's \d+ \(meta.json's frames\)"),
+    ("tracks-zero-frames", "tracks.npz", _npz_edit(lambda a: dict(a, **{k: a[k][:0] for k in _PER_FRAME})),
+     r"time: holds 0 frames; expected the demo's \d+"),
+    ("tracks-other-markers", "tracks.npz", _array("marker_names", lambda v: v[::-1].copy()),
+     r"marker_names: wrist, ring, middle, index, thumb; expected the demo's markers.json names in its "
+     r"order, thumb, index, middle, ring, wrist"),
+    ("tracks-zero-markers", "tracks.npz",
+     _npz_edit(lambda a: dict(time=a["time"], marker_names=a["marker_names"][:0],
+                              **{k: a[k][:, :0] for k in _PER_FRAME if k != "time"})),
+     r"marker_names: ; expected the demo's markers.json names"),
+    ("tracks-object-array", "tracks.npz", _array("time", lambda v: v.astype(object)),
+     r"not a readable npz file"),  # a pickled array: allow_pickle stays off
 ]
 
 
@@ -425,3 +441,83 @@ def test_cameras_at_one_place_triangulate_to_nan_not_an_error():
     assert np.all(np.isnan(same))
     apart = triangulate_many([left, right], np.stack([left.project(points), right.project(points)], axis=1))
     np.testing.assert_allclose(apart, points, atol=1e-9)
+
+
+# --- The Python API checks what the command line checks, and writes with the usual permissions.
+
+@pytest.mark.parametrize("kwargs, expected", [
+    (dict(fps=float("nan")), r"fps = nan is not a finite number; valid: a number in \[1, 240\] Hz"),
+    (dict(fps=1e6), r"fps = 1000000.0 is above 240 Hz"),
+    (dict(fps="30"), r"fps = '30' is not a number"),
+    (dict(rig=StereoRigSpec(width=100_000)), r"rig.width = 100000 is above 4096 px"),
+    (dict(demos=0), r"demos = 0 is below 1"),
+], ids=["fps-nan", "fps-1e6", "fps-string", "width-1e5", "demos-0"])
+def test_generate_demos_bounds_as_the_cli(tmp_path, kwargs, expected):
+    from prvd.errors import PrvdError
+
+    with pytest.raises(PrvdError, match=expected):
+        generate_demos("pick_place", **{"demos": 1, "rig": RIG, "fps": 5.0, **kwargs}, out=tmp_path / "set",
+                       progress=False)
+    assert list(tmp_path.iterdir()) == []  # no empty out folder
+
+
+def test_generate_demo_overwrites_only_a_demo_dir_prvd_wrote(tmp_path):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    with pytest.raises(OutputExistsError, match="is a folder prvd did not write"):
+        generate_demo("pick_place", 0, mine, rig=RIG, fps=5.0, overwrite=True)
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+    (tmp_path / "link").symlink_to(mine)
+    with pytest.raises(OutputExistsError, match="is a symbolic link"):
+        generate_demo("pick_place", 0, tmp_path / "link", rig=RIG, fps=5.0, overwrite=True)
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+
+
+def test_atomic_outputs_get_the_usual_permissions(small_demo, tmp_path):
+    """0666 less the umask, as open() gives, not mkstemp's 0600."""
+    import os
+
+    from prvd.program import parse_program
+    from prvd.program.writer import save_program
+    from prvd.tracks import Tracks
+
+    umask = os.umask(0o022)
+    try:
+        Tracks.load(small_demo / "tracks.npz").save(tmp_path / "t.npz")
+        save_program(parse_program("MOVE 0.3 0.2 0.3 180 0 0\n"), tmp_path / "p.prvd")
+    finally:
+        os.umask(umask)
+    for name in ("t.npz", "t.csv", "p.prvd"):
+        assert (tmp_path / name).stat().st_mode & 0o777 == 0o644, name
+
+
+def test_learning_needs_four_frames_a_demo():
+    from prvd.errors import PrvdError
+    from prvd.learn.effector import EffectorTrajectory
+    from prvd.learn.pipeline import MIN_FRAMES, learn
+
+    n = MIN_FRAMES - 1
+    e = EffectorTrajectory(np.arange(n) / 5.0, np.zeros((n, 3)), np.tile([1.0, 0, 0, 0], (n, 1)),
+                           np.zeros(n), np.ones(n, bool))
+    with pytest.raises(PrvdError, match=rf"demonstration 0: {n} frames; learning needs at least "
+                                        rf"{MIN_FRAMES}"):
+        learn([e])
+
+
+@pytest.mark.parametrize("text, args, expected", [
+    ("PROGRAM p\n" + "MOVE 0.3 0.2 0.3 180 0 0\n" * 10_001, ["check"],
+     r"prvd check: error: .*p.prvd:10002: more than 10000 commands"),
+    ("# only a comment\n", ["execute"], r"prvd execute: error: .*p.prvd: holds no MOVE \(0 commands\)"),
+    ("PROGRAM p\nOPEN 0.05\n", ["execute"], r"holds no MOVE \(1 commands\)"),
+], ids=["10001-commands", "execute-empty", "execute-no-move"])
+def test_programs_refused_before_work(tmp_path, capsys, text, args, expected):
+    import re
+
+    program = tmp_path / "p.prvd"
+    program.write_text(text)
+    extra = ["-q"] if args[0] == "execute" else []
+    assert main([*args, str(program), *extra]) == 2
+    err = capsys.readouterr().err
+    assert re.search(expected, err) and "Traceback" not in err, err
+    assert [p.name for p in tmp_path.iterdir()] == ["p.prvd"]
