@@ -27,7 +27,9 @@ distance is learned from the frames where both are measured in both views. A los
 searched for only while other markers are measured in both views, and a candidate must fit
 their ranges; when every marker is lost, tracks restart only from at least
 ``MIN_START_MARKERS`` candidates that fit the hand together. A restarted track is reported
-lost until ``CONFIRM_FRAMES`` more frames have measured it in both views on the hand. A
+lost until ``CONFIRM_FRAMES`` more frames have measured it in both views on the hand; one
+that the hand's shape does not know yet must also be seen to move with the markers measured
+when it was found, once they have travelled ``COMOTION_TRAVEL``. A
 track whose distances to most of the other markers leave their ranges (it took an object of
 its colour, and the hand moved on) is dropped: a doubtful marker is lost, not measured.
 
@@ -120,6 +122,14 @@ MIN_START_MARKERS = 2
 # a search is reported: an object of its colour near the hand passes one frame's checks more
 # easily than three frames' gates in a row.
 CONFIRM_FRAMES = 2
+# A marker found by a search before the hand's shape knows it (no learned distance to the
+# markers measured) must share the hand's motion: once those markers have travelled
+# COMOTION_TRAVEL [m] since it was found, it must have followed them to within
+# COMOTION_NOISE [m] (tracked positions under noise) plus half their travel. A fingertip
+# moves with the hand; an object of its colour left on the table does not. Until then it
+# is not reported.
+COMOTION_TRAVEL = 0.03
+COMOTION_NOISE = 0.01
 
 
 class UnknownMarkerColour(DatasetError):
@@ -204,6 +214,9 @@ class _MarkerTrack:
         self.unseen = 0  # consecutive frames without a measurement
         self.tentative = 0  # frames still to confirm a track a search restarted
         self.age = 0  # frames since the track started
+        # Where a search found it and where the markers measured then were, while it must
+        # still show that it moves with them (COMOTION_TRAVEL).
+        self.anchor: tuple[np.ndarray, dict[int, np.ndarray]] | None = None
         self.colour: tuple[np.ndarray, np.ndarray] | None = None  # (mean, second moment) [RGB]
         self.colour_inverse: np.ndarray | None = None
         self.carried = False
@@ -466,10 +479,8 @@ class StereoTracker:
             out.append(None if window.empty else window)
         return out
 
-    def _measure(self, m: int, blobs: list[list[Blob]], windows, images,
-                 frames: list[np.ndarray] | None = None) -> list[list[_Candidate]]:
-        """The blobs that measure the marker, view by view, as projected-centre candidates
-        (placed on the frames' true edges where ``frames`` are given)."""
+    def _measure(self, m: int, blobs: list[list[Blob]], windows, images) -> list[list[_Candidate]]:
+        """The blobs that measure the marker, view by view, as projected-centre candidates."""
         track = self.tracks[m]
         out = []
         for v, (bl, window, im) in enumerate(zip(blobs, windows, images)):
@@ -480,8 +491,7 @@ class StereoTracker:
                 if im is None or b.touches(window, self._image_size):
                     continue
                 mm = measure_blob(b, im, self._image_size, kappa=float(track.kappa[v]),
-                                  pixel_sigma=self.config.pixel_sigma,
-                                  image=frames[v] if frames is not None else None)
+                                  pixel_sigma=self.config.pixel_sigma)
                 if mm is not None:
                     found.append(_Candidate(mm.centre - im.offset, mm.covariance, mm))
             out.append(found)
@@ -612,7 +622,9 @@ class StereoTracker:
                 self.tracks[m].just_started = True
                 self.tracks[m].tentative = CONFIRM_FRAMES if restart else 0
                 self._started = True
-        order = sorted(range(M), key=lambda i: self.tracks[i].filter is None)  # tracked first
+        # Confirmed tracks first, then tentative ones (checked against the hand measured now),
+        # then searches.
+        order = sorted(range(M), key=lambda i: (self.tracks[i].filter is None, self.tracks[i].tentative > 0))
         for m in order:
             track = self.tracks[m]
             if track.just_started:
@@ -630,6 +642,8 @@ class StereoTracker:
                     continue
                 self._start(m, *found[0])
                 track.tentative = CONFIRM_FRAMES
+                track.anchor = (None if self.shape.known(m, hand[0]).any() else
+                                (found[0][0].copy(), {int(n): q.copy() for n, q in zip(*hand)}))
                 status[m] = MEASURED_BOTH
                 self._record_search(m)
             else:
@@ -639,7 +653,7 @@ class StereoTracker:
                 images = self._images(m, f.position)
                 windows = self._windows(images, pred_cov)
                 blobs = self._blobs(frames, m, windows)
-                chosen = self._choose(m, self._measure(m, blobs, windows, images, frames))
+                chosen = self._choose(m, self._measure(m, blobs, windows, images))
                 n_views = sum(c is not None for c in chosen)
                 measured = np.full((C, 2), np.nan)
                 if n_views:
@@ -660,11 +674,16 @@ class StereoTracker:
                     # A restarted track is confirmed by consecutive frames measured in both
                     # views, on the hand, or dropped.
                     hand = self._hand(m, status)
-                    if n_views < 2 or (hand is not None and not self.shape.coherent(m, f.position, *hand)):
+                    moves = self._moves_with_hand(track, status)
+                    if (n_views < 2 or moves is False
+                            or (hand is not None and not self.shape.coherent(m, f.position, *hand))):
                         track.filter, track.history, track.unseen, track.tentative = None, [], 0, 0
                         status[m] = LOST
                         continue
-                    track.tentative -= 1
+                    if moves is True:
+                        track.anchor = None
+                    if track.anchor is None or track.tentative > 1:
+                        track.tentative -= 1
                 if self.record:
                     self._views[m] = [
                         MarkerView(windows[v], pred_px[v], measured[v],
@@ -714,6 +733,24 @@ class StereoTracker:
                                      im.radius if im is not None else float("nan"))
                           for cam, im in zip(self.cameras, images)]
 
+    def _moves_with_hand(self, track: _MarkerTrack, status: np.ndarray) -> bool | None:
+        """Whether a track found before the hand's shape knew it shares the hand's motion
+        (``COMOTION_TRAVEL``): decided once the hand has travelled that far, None before (or
+        while none of its markers is measured); True for a track without an anchor."""
+        if track.anchor is None:
+            return True
+        p0, hand0 = track.anchor
+        common = [n for n in hand0 if status[n] == MEASURED_BOTH and self.tracks[n].filter is not None
+                  and not self.tracks[n].tentative]
+        if not common:
+            return None
+        moved = np.mean([self.tracks[n].filter.position - hand0[n] for n in common], axis=0)
+        travel = float(np.linalg.norm(moved))
+        apart = float(np.linalg.norm(track.filter.position - p0 - moved))
+        if travel < COMOTION_TRAVEL:
+            return None
+        return apart <= COMOTION_NOISE + 0.5 * travel
+
     def _drop_incoherent(self, status: np.ndarray) -> None:
         """Drops the tracks that left the hand's shape (:class:`HandShape`): a marker measured
         in both views whose distances to most of the other markers measured so are out of
@@ -732,6 +769,7 @@ class StereoTracker:
                 track.filter, track.history, track.unseen, track.tentative = None, [], 0, 0
                 status[m] = LOST
                 both.remove(m)
+
 
     def _carry_unseen(self, status: np.ndarray) -> None:
         """Moves each unseen marker with the mean motion of the markers measured in both
