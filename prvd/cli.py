@@ -240,7 +240,16 @@ def _compare_groups(args: argparse.Namespace) -> dict:
     from .demo import demo_dirs
     from .vision.compare import group_by_condition
 
-    return group_by_condition([d for arg in args.demos for d in demo_dirs(arg)])
+    seen: dict[Path, tuple[Path, str]] = {}
+    for arg in args.demos:
+        for d in demo_dirs(arg):
+            key = d.resolve()
+            if key in seen:  # scored twice, it would weigh twice in the table
+                first, via = seen[key]
+                raise PrvdError(f"the demo dir {d} (from {arg}) is also given as {first} (from {via}); "
+                                "give each demo once")
+            seen[key] = (d, arg)
+    return group_by_condition([d for d, _ in seen.values()])
 
 
 def _compare_outputs(args: argparse.Namespace) -> list[Path]:

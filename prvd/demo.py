@@ -123,6 +123,11 @@ def read_png_rgb(path: Path) -> np.ndarray:
     rgb = _decode_rgb8(data)
     if rgb is not None:
         return rgb
+    if data.startswith(_PNG_SIGNATURE) and data[12:16] == b"IHDR" and len(data) > 25 and data[25] in (0, 4):
+        # PNG colour types 0 and 4 are grey (with alpha): OpenCV would copy the grey into all
+        # three channels, and the markers' colours would silently vanish from this frame.
+        raise DatasetError(f"{path}: a greyscale PNG; the views are colour (RGB) images, as the "
+                           "other frames are")
     bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
     if bgr is None:
         raise DatasetError(f"{path}: unreadable image")

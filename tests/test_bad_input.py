@@ -224,6 +224,8 @@ JSON_CASES = [
     ("markers-grip-standoff", "markers.json", _set("grip", "standoff", "4 cm"),
      r"grip\.standoff: \"4 cm\" is not a number"),
     ("markers-not-utf8", "markers.json", NOT_UTF8, r"byte \d+ \(0xe9\) is not UTF-8"),
+    ("meta-layout-1e300", "meta.json", _set("layout", "objects", 0, "pos", [1e300, 0.0, 0.0]),
+     r"layout\.objects\[0\]\.pos\[0\]: 1e\+300 is above 1000"),
 ]
 
 
@@ -521,3 +523,31 @@ def test_programs_refused_before_work(tmp_path, capsys, text, args, expected):
     err = capsys.readouterr().err
     assert re.search(expected, err) and "Traceback" not in err, err
     assert [p.name for p in tmp_path.iterdir()] == ["p.prvd"]
+
+
+@pytest.mark.parametrize("convert", ["gray", "gray-16-bit"])
+def test_a_greyscale_frame_among_colour_ones_is_refused(small_demo, tmp_path, capsys, convert):
+    """OpenCV would copy the grey into the three channels and the markers' colours would vanish
+    from that frame without a word."""
+    import cv2
+
+    d = _demo_copy(small_demo, tmp_path)
+    (d / "tracks.npz").unlink()
+    frame = d / "left" / "000003.png"
+    bgr = cv2.imread(str(frame))
+    grey = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
+    cv2.imwrite(str(frame), grey if convert == "gray" else grey.astype(np.uint16) * 257)
+    assert main(["track", str(d), "--out", str(tmp_path / "out" / "t.npz"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert f"prvd track: error: {frame}: a greyscale PNG; the views are colour (RGB) images" in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_compare_clustering_refuses_a_demo_given_twice(small_demo, tmp_path, capsys):
+    """Scored twice, a demo would weigh twice in the table."""
+    (tmp_path / "again").symlink_to(small_demo)
+    assert main(["compare-clustering", str(small_demo), str(tmp_path / "again"), "--out",
+                 str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert f"is also given as {small_demo}" in err and "give each demo once" in err, err
+    assert not (tmp_path / "out").exists()
