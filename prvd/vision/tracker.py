@@ -479,8 +479,10 @@ class StereoTracker:
             out.append(None if window.empty else window)
         return out
 
-    def _measure(self, m: int, blobs: list[list[Blob]], windows, images) -> list[list[_Candidate]]:
-        """The blobs that measure the marker, view by view, as projected-centre candidates."""
+    def _measure(self, m: int, blobs: list[list[Blob]], windows, images,
+                 frames: list[np.ndarray] | None = None) -> list[list[_Candidate]]:
+        """The blobs that measure the marker, view by view, as projected-centre candidates
+        (placed on the frames' true edges where ``frames`` are given)."""
         track = self.tracks[m]
         out = []
         for v, (bl, window, im) in enumerate(zip(blobs, windows, images)):
@@ -491,7 +493,8 @@ class StereoTracker:
                 if im is None or b.touches(window, self._image_size):
                     continue
                 mm = measure_blob(b, im, self._image_size, kappa=float(track.kappa[v]),
-                                  pixel_sigma=self.config.pixel_sigma)
+                                  pixel_sigma=self.config.pixel_sigma,
+                                  image=frames[v] if frames is not None else None)
                 if mm is not None:
                     found.append(_Candidate(mm.centre - im.offset, mm.covariance, mm))
             out.append(found)
@@ -653,7 +656,7 @@ class StereoTracker:
                 images = self._images(m, f.position)
                 windows = self._windows(images, pred_cov)
                 blobs = self._blobs(frames, m, windows)
-                chosen = self._choose(m, self._measure(m, blobs, windows, images))
+                chosen = self._choose(m, self._measure(m, blobs, windows, images, frames))
                 n_views = sum(c is not None for c in chosen)
                 measured = np.full((C, 2), np.nan)
                 if n_views:
