@@ -591,7 +591,9 @@ def main(argv: list[str] | None = None) -> int:
     """Runs ``prvd`` on ``argv``; returns the exit status (2 for a usage error, which argparse
     reports as ``prvd CMD: error: ...``; 0 after ``--help`` or ``--version``)."""
     try:
-        args = build_parser().parse_args(argv)
+        args, extra = build_parser().parse_known_args(argv)
+        if extra:  # reported by the subcommand's parser: "prvd CMD: error: ...", as every other error
+            args._parser.error(f"unrecognized arguments: {' '.join(extra)}")
     except SystemExit as exc:  # argparse exits; the status is the result, as for a command
         return exc.code if isinstance(exc.code, int) else 2
     return run_command(args._command, args)

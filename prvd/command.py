@@ -596,7 +596,7 @@ def add_commands(subparsers: argparse._SubParsersAction, commands: Iterable[Comm
         command.arguments(parser)
         if command.quiet:
             parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars or summary")
-        parser.set_defaults(_command=command)
+        parser.set_defaults(_command=command, _parser=parser)
 
 
 def run_command(command: Command, args: argparse.Namespace) -> int:

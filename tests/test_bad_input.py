@@ -551,3 +551,68 @@ def test_compare_clustering_refuses_a_demo_given_twice(small_demo, tmp_path, cap
     err = capsys.readouterr().err
     assert f"is also given as {small_demo}" in err and "give each demo once" in err, err
     assert not (tmp_path / "out").exists()
+
+
+def _learned_path(**change):
+    """A path.npz's arrays: 20 samples at 60 Hz along x, the tool down, the gripper open."""
+    n = 20
+    arrays = dict(time=np.arange(n) / 60.0, position=np.column_stack([np.linspace(0.3, 0.4, n),
+                                                                       np.full(n, 0.2), np.full(n, 0.3)]),
+                  quat=np.tile([0.0, 1.0, 0.0, 0.0], (n, 1)), aperture=np.full(n, 0.05))
+    for key, edit in change.items():
+        arrays[key] = edit(arrays[key].copy())
+    return arrays
+
+
+def _at(k, value):
+    def edit(a):
+        a[k] = value
+        return a
+    return edit
+
+
+@pytest.mark.parametrize("change, expected", [
+    (dict(time=lambda v: v[:1], position=lambda v: v[:1], quat=lambda v: v[:1], aperture=lambda v: v[:1]),
+     r"time: 1 samples; expected at least two samples at increasing times"),
+    (dict(quat=lambda v: v * 0), r"quat\[0\]: \[0.0, 0.0, 0.0, 0.0\] has norm 0; expected unit quaternions"),
+    (dict(quat=lambda v: v * 2), r"quat\[0\]: .* has norm 2; expected unit quaternions"),
+    (dict(position=_at(5, [1e300, 0.0, 0.0])),
+     r"position\[5\]: \[1e\+300, 0.0, 0.0\]; expected world coordinates within 1000 m"),
+    (dict(aperture=_at(3, -0.01)), r"aperture\[3\]: -0.01 m; expected a gap between the gripper's pads"),
+], ids=["one-sample", "zero-quaternion", "scaled-quaternion", "position-1e300", "aperture-negative"])
+def test_a_bad_learned_path_is_refused_before_execution(tmp_path, capsys, change, expected):
+    import re
+
+    np.savez(tmp_path / "path.npz", **_learned_path(**change))
+    (tmp_path / "p.prvd").write_text("MOVE 0.3 0.2 0.3 180 0 0\n")
+    before = sorted(p.name for p in tmp_path.iterdir())
+    assert main(["execute", str(tmp_path / "p.prvd"), "--path", str(tmp_path / "path.npz"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert re.match(rf"prvd execute: error: {re.escape(str(tmp_path / 'path.npz'))}: {expected}", err), err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_the_unchanged_learned_path_loads():
+    """The control of the test above: the same arrays, unchanged, are a learned path."""
+    import tempfile
+    from pathlib import Path
+
+    from prvd.learn import LearnedPath
+
+    with tempfile.TemporaryDirectory() as tmp:
+        np.savez(Path(tmp) / "path.npz", **_learned_path())
+        path = LearnedPath.load(Path(tmp) / "path.npz")
+    assert path.position.shape == (20, 3) and np.allclose(np.linalg.norm(path.quat, axis=1), 1)
+
+
+@pytest.mark.parametrize("argv", [["check", "{t}/p.prvd", "-q"],
+                                  ["generate", "--out", "{t}/set", "--bogus", "1"],
+                                  ["--bogus", "learn", "{t}/set", "--out", "{t}/x"]],
+                         ids=["check-q", "generate", "before"])
+def test_an_unknown_argument_is_the_subcommands_error(tmp_path, capsys, argv):
+    """``prvd CMD: error: ...`` as every other error of the command, not the top parser's ``prvd: error``."""
+    assert main([a.format(t=tmp_path) for a in argv]) == 2
+    err = capsys.readouterr().err
+    command = next(a for a in argv if not a.startswith("-"))
+    assert f"prvd {command}: error: unrecognized arguments: " in err, err
+    assert list(tmp_path.iterdir()) == []

@@ -34,7 +34,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from ..demo import DemoReader
 from ..errors import PrvdError
 from ..markers import Grip
-from ..schema import check_arrays, read_npz
+from ..schema import MAX_COORDINATE, bad_position, check_arrays, read_npz
 from ..tracks import Tracks
 from .align import Alignment, LearnError, align_demonstrations
 from .bundle import TrajectoryBundle
@@ -77,17 +77,36 @@ class LearnedPath:
         arrays = read_npz(path, LearnError)
         if "time" not in arrays or "position" not in arrays or "quat" not in arrays:
             if {"status", "marker_names"} & set(arrays):
-                raise LearnError(f"{path}: a tracks file (marker tracks), not a learned path; give the "
+                kind = "a truth file (truth.npz)" if "wrist" in arrays else "a tracks file (marker tracks)"
+                raise LearnError(f"{path}: {kind}, not a learned path; give the "
                                  "path.npz that prvd learn writes beside program.prvd")
         check_arrays(arrays, _PATH_ARRAYS, f"{path} (a learned path)", LearnError)
         for key in _PATH_ARRAYS:
             if not np.all(np.isfinite(arrays[key])):
                 raise LearnError(f"{path}: {key}: holds NaN or Infinity; a learned path is finite")
-        if arrays["time"].size < 1 or np.any(np.diff(arrays["time"]) <= 0):
-            raise LearnError(f"{path}: time: expected at least one sample at increasing times in [s]")
+        if arrays["time"].size < 2 or np.any(np.diff(arrays["time"]) <= 0):
+            raise LearnError(f"{path}: time: {arrays['time'].size} samples; expected at least two samples "
+                             "at increasing times in [s] (a path to score against)")
+        far = bad_position(arrays["position"])
+        if far is not None:
+            raise LearnError(f"{path}: position[{far[0]}]: {arrays['position'][far].tolist()}; expected "
+                             f"world coordinates within {MAX_COORDINATE:g} m")
+        norm = np.linalg.norm(arrays["quat"], axis=1)
+        off = np.abs(norm - 1.0) > QUAT_TOLERANCE
+        if np.any(off):
+            k = int(np.argmax(off))
+            raise LearnError(f"{path}: quat[{k}]: {arrays['quat'][k].tolist()} has norm {norm[k]:.6g}; "
+                             f"expected unit quaternions (w, x, y, z), norm 1 within {QUAT_TOLERANCE:g}")
+        if np.any(arrays["aperture"] < 0):
+            k = int(np.argmax(arrays["aperture"] < 0))
+            raise LearnError(f"{path}: aperture[{k}]: {arrays['aperture'][k]:g} m; expected a gap between "
+                             "the gripper's pads of at least 0 m")
         return cls(arrays["time"], arrays["position"], arrays["quat"], arrays["aperture"])
 
 
+# [1] How far from 1 a path.npz quaternion's norm may be: learn writes them normalised in
+# float64 (error ~1e-16); 1e-6 allows any float32 round trip and refuses a zero or scaled one.
+QUAT_TOLERANCE = 1e-6
 # The arrays of path.npz: (shape, kind), S samples (prvd.schema.check_arrays).
 _PATH_ARRAYS = {"time": (("S",), "number"), "position": (("S", 3), "number"), "quat": (("S", 4), "number"),
                 "aperture": (("S",), "number")}
