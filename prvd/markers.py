@@ -170,6 +170,8 @@ def load_markers(path: str | Path) -> MarkerSet:
         DatasetError: The file is missing, not JSON, or not a valid marker set.
     """
     path = Path(path)
+    if path.is_dir():
+        raise DatasetError(f"{path}: is a folder; a prvd-markers/1 markers.json file is required here")
     if not path.is_file():
         raise DatasetError(f"{path}: no such marker file (a prvd-markers/1 markers.json is required)")
     doc = load_json(path, "markers", DatasetError)

@@ -384,6 +384,8 @@ def load_rig(path: str | Path) -> StereoRig:
         CalibrationError: The file is missing, not JSON, or not a valid rig.
     """
     path = Path(path)
+    if path.is_dir():
+        raise CalibrationError(f"{path}: is a folder; a prvd-rig/1 rig.json file is required here")
     if not path.is_file():
         raise CalibrationError(f"{path}: no such rig file (a prvd-rig/1 rig.json is required)")
     doc = read_json(path, CalibrationError)

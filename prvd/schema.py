@@ -6,7 +6,8 @@ package: ``rig.schema.json`` (``rig.json``), ``meta.schema.json`` (a demo dir's 
 ``learn.schema.json`` (``learn.json``). The interface is three calls:
 
 - :func:`load_json` reads a file as strict UTF-8 JSON (no NaN, no Infinity, no number that
-  overflows a double), validates it with the ``jsonschema`` library and returns the document;
+  overflows a double, no key twice in one object), validates it with the ``jsonschema``
+  library and returns the document;
 - :func:`validate` checks a document already in memory;
 - :func:`dumps` and :func:`write_json` turn a document into text with ``allow_nan=False``,
   after a check that names the first non-finite field (and, given a schema, validation); the
@@ -162,6 +163,18 @@ def _finite_float(text: str) -> float:
     return value
 
 
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict:
+    """An object's pairs as a dict; a key given twice is refused (json keeps the last one
+    silently, other readers the first, so the file means two things)."""
+    doc = {}
+    for key, value in pairs:
+        if key in doc:
+            raise ValueError(f"the key {_short(key)} appears twice in one object; a JSON object names "
+                             "each field once")
+        doc[key] = value
+    return doc
+
+
 def _no_constant(text: str) -> Any:
     raise ValueError(f"{text} is not JSON (JSON has no NaN or Infinity); write a finite number")
 
@@ -183,7 +196,8 @@ def read_json(path: str | Path, error: type[PrvdError] = ContractError) -> Any:
         raise error(f"{path}: byte {exc.start} (0x{data[exc.start]:02x}) is not UTF-8; "
                     "a JSON file is UTF-8 text") from exc
     try:
-        return json.loads(text, parse_float=_finite_float, parse_constant=_no_constant)
+        return json.loads(text, parse_float=_finite_float, parse_constant=_no_constant,
+                          object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as exc:
         raise error(f"{path}: not valid JSON ({exc})") from exc
     except (ValueError, RecursionError) as exc:  # our parse hooks, int digit limits, deep nesting
