@@ -625,3 +625,21 @@ def test_an_unknown_argument_is_the_subcommands_error(tmp_path, capsys, argv):
     command = next(a for a in argv if not a.startswith("-"))
     assert f"prvd {command}: error: unrecognized arguments: " in err, err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("text, expected", [
+    (b'{"format": "prvd-conditions/1", "lighting": {}, "lighting": {}}',
+     r"the key \"lighting\" appears twice"),
+    (b'{"format": "prvd-conditions/1", "camera": {"noise": NaN}}', r"NaN is not JSON"),
+    (b'{"format": "prvd-conditions/1", "lighting": {"name": "caf\xe9"}}', r"byte 57 \(0xe9\) is not UTF-8"),
+], ids=["key-twice", "nan", "not-utf8"])
+def test_a_conditions_file_is_read_as_strictly_as_the_contract_files(tmp_path, capsys, text, expected):
+    import re
+
+    conditions = tmp_path / "c.json"
+    conditions.write_bytes(text)
+    assert main(["generate", "--demos", "1", "--width", "64", "--height", "48", "--conditions",
+                 str(conditions), "--out", str(tmp_path / "set"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert re.match(rf"prvd generate: error: {re.escape(str(conditions))}: .*{expected}", err), err
+    assert [p.name for p in tmp_path.iterdir()] == ["c.json"]

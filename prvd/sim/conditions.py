@@ -92,6 +92,7 @@ import mujoco
 import numpy as np
 
 from ..errors import PrvdError
+from ..schema import read_json
 from .dressing import SCENE_PRESETS, SceneConditions
 
 CONDITIONS_FORMAT = "prvd-conditions/1"
@@ -489,12 +490,7 @@ def load_conditions(spec: str | Path | Conditions | None) -> Conditions:
                               "or a .json conditions file")
     if not path.is_file():
         raise ConditionsError(f"{path}: no such conditions file")
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConditionsError(f"{path}: cannot read the conditions file ({exc})") from exc
-    except json.JSONDecodeError as exc:
-        raise ConditionsError(f"{path}: not valid JSON ({exc})") from exc
+    doc = read_json(path, ConditionsError)  # strict: UTF-8, no NaN, no key twice
     return Conditions.from_json(doc, str(path), name=str(path))
 
 
