@@ -66,7 +66,7 @@ def _tracks_of(demo: DemoReader, tracks_dir: str | Path | None):
     existing = demo.path / "tracks.npz"
     if existing.is_file():
         tracks = Tracks.load(existing)
-        tracks.check_demo(demo.markers.names, demo.n_frames, str(existing))
+        tracks.check_demo(demo.markers.names, demo.n_frames, str(existing), fps=demo.fps)
         return tracks
     from .vision import track_demo
 

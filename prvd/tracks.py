@@ -100,17 +100,20 @@ class Tracks:
         return cls(time=arrays["time"], marker_names=arrays["marker_names"], position=position,
                    status=status.astype(np.uint8), covariance=arrays["covariance"])
 
-    def check_demo(self, marker_names, n_frames: int, where: str) -> None:
+    def check_demo(self, marker_names, n_frames: int, where: str, fps: float | None = None) -> None:
         """Checks that these tracks are of a demo whose ``markers.json`` names ``marker_names``
-        and whose ``meta.json`` counts ``n_frames`` frames.
+        and whose ``meta.json`` counts ``n_frames`` frames at ``fps``.
 
         Args:
             marker_names: The demo's marker names, in markers.json's order.
             n_frames: The demo's frame count.
             where: The tracks file, for the message.
+            fps: The demo's frame rate in [Hz]; frame k's time must then be ``time[0] + k / fps``
+                within half a frame (times in ms, or of another rate, are refused).
 
         Raises:
-            DatasetError: The marker names or the frame count differ; the message gives both.
+            DatasetError: The marker names, the frame count or the frame times differ; the
+                message gives both.
         """
         ours, theirs = [str(n) for n in self.marker_names], [str(n) for n in marker_names]
         if ours != theirs:
@@ -119,6 +122,14 @@ class Tracks:
         if len(self.time) != n_frames:
             raise DatasetError(f"{where}: time: holds {len(self.time)} frames; expected the demo's "
                                f"{n_frames} (meta.json's frames): tracks of another demo, or cut short?")
+        if fps is not None and n_frames:
+            expected = self.time[0] + np.arange(n_frames) / fps
+            off = np.abs(self.time - expected) > 0.5 / fps
+            if np.any(off):
+                k = int(np.argmax(off))
+                raise DatasetError(f"{where}: time[{k}]: {self.time[k]:g} s; expected {expected[k]:g} s, "
+                                   f"frame {k} at the demo's {fps:g} Hz (meta.json's fps) within half a "
+                                   "frame (times in [s])")
 
 
 def _atomic(path: Path, write) -> None:

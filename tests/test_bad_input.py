@@ -374,6 +374,8 @@ NPZ_CASES = [
      _npz_edit(lambda a: dict(time=a["time"], marker_names=a["marker_names"][:0],
                               **{k: a[k][:, :0] for k in _PER_FRAME if k != "time"})),
      r"marker_names: ; expected the demo's markers.json names"),
+    ("tracks-time-in-ms", "tracks.npz", _array("time", lambda v: np.round(1000 * v).astype(int)),
+     r"time\[1\]: 200 s; expected 0.2 s, frame 1 at the demo's 5 Hz \(meta.json's fps\) within half a frame"),
     ("tracks-object-array", "tracks.npz", _array("time", lambda v: v.astype(object)),
      r"not a readable npz file"),  # a pickled array: allow_pickle stays off
 ]
