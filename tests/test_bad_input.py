@@ -645,3 +645,25 @@ def test_a_conditions_file_is_read_as_strictly_as_the_contract_files(tmp_path, c
     err = capsys.readouterr().err
     assert re.match(rf"prvd generate: error: {re.escape(str(conditions))}: .*{expected}", err), err
     assert [p.name for p in tmp_path.iterdir()] == ["c.json"]
+
+
+def test_a_one_frame_demo_is_refused_by_learning(small_demo, tmp_path, capsys):
+    """A valid demo dir of one frame (meta.json, truth.npz and views agree): velocities and the
+    spline of eq. 1 need more, so learning refuses it with a message, not np.gradient's IndexError."""
+    import json
+
+    d = _demo_copy(small_demo, tmp_path)
+    (d / "tracks.npz").unlink()
+    meta = json.loads((d / "meta.json").read_text())
+    F, meta["frames"] = meta["frames"], 1
+    (d / "meta.json").write_text(json.dumps(meta))
+    with np.load(d / "truth.npz") as npz:
+        arrays = {k: npz[k][:1] if npz[k].ndim and npz[k].shape[0] == F else npz[k] for k in npz.files}
+    np.savez(d / "truth.npz", **arrays)
+    for png in d.rglob("*.png"):
+        if png.name != "000000.png":
+            png.unlink()
+    assert main(["learn", str(d), "--out", str(tmp_path / "out"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert f"prvd learn: error: {d}: 1 frame (truth.npz); learning needs at least 4 frames" in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["demo"]

@@ -179,7 +179,7 @@ def effector_from_demo(
         names, pos = list(tracks.marker_names), tracks.position
     if len(e.time) < MIN_FRAMES:
         source = "truth.npz" if tracks is None else "its tracks"
-        raise LearnError(f"{demo.path}: {source} hold {len(e.time)} frame{'s' if len(e.time) != 1 else ''}; "
+        raise LearnError(f"{demo.path}: {len(e.time)} frame{'s' if len(e.time) != 1 else ''} ({source}); "
                          f"learning needs at least {MIN_FRAMES} frames per demonstration")
     features = {}
     for f in grip.markers:
