@@ -21,7 +21,8 @@ a process costs ~60 ms of CPU (importing ``jsonschema``); after it, reading and 
 three JSON files of a generated demo dir takes ~2 ms.
 
 The array files (``truth.npz``, ``tracks.npz``) have no JSON Schema; :func:`read_npz` reads
-one with every failure of a corrupt or truncated file as a :class:`PrvdError`,
+one with every failure of a corrupt or truncated file (or one whose zip declares more than
+:data:`MAX_NPZ_BYTES` inflated) as a :class:`PrvdError`,
 :func:`check_arrays` checks the arrays' shapes, with named sizes (F frames, M markers) that
 must agree across arrays, and their kinds, and :func:`check_times` and :func:`bad_position`
 check frame times and world positions (within :data:`MAX_COORDINATE`).
@@ -49,6 +50,10 @@ SCHEMAS = ("rig", "meta", "markers", "report", "learn")
 # distances of positions stay exact.
 MAX_COORDINATE = 1e3
 _SHORT = 60  # characters of a value quoted in a message; longer values are cut
+# [bytes] Most an array file (truth.npz, tracks.npz, path.npz) may inflate to: tracks of an hour
+# at 240 Hz with 20 markers are 1.9 GB (float64 position, status, covariance); a small zip of
+# zeros declaring far more would exhaust the memory before numpy could refuse it.
+MAX_NPZ_BYTES = 2 * 2**30
 
 
 def schema_path(name: str) -> Path:
@@ -280,10 +285,19 @@ def read_npz(path: str | Path, error: type[PrvdError]) -> dict[str, np.ndarray]:
     """Every array of an npz file, read whole (no pickled objects).
 
     Raises:
-        error: The file is missing, not an npz (zip) file, truncated or corrupt, or holds
-            pickled objects.
+        error: The file is missing, not an npz (zip) file, truncated or corrupt, holds
+            pickled objects, or would inflate to more than :data:`MAX_NPZ_BYTES`.
     """
     path = Path(path)
+    try:  # the sizes the archive declares, before anything is inflated
+        with zipfile.ZipFile(path) as archive:
+            inflated = sum(info.file_size for info in archive.infolist())
+    except (OSError, zipfile.BadZipFile, ValueError):
+        inflated = 0  # not a zip: np.load below says what it is
+    if inflated > MAX_NPZ_BYTES:
+        raise error(f"{path}: its arrays inflate to {inflated / 2**30:.1f} GiB, more than the "
+                    f"{MAX_NPZ_BYTES / 2**30:g} GiB an array file of prvd may hold; a damaged or foreign "
+                    "file?")
     try:
         with np.load(path, allow_pickle=False) as npz:
             return {k: npz[k] for k in npz.files}

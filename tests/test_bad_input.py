@@ -667,3 +667,23 @@ def test_a_one_frame_demo_is_refused_by_learning(small_demo, tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"prvd learn: error: {d}: 1 frame (truth.npz); learning needs at least 4 frames" in err, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["demo"]
+
+
+def test_an_npz_that_would_inflate_past_the_bound_is_refused(small_demo, tmp_path, monkeypatch, capsys):
+    """The sizes its zip declares are read before any array; the bound is lowered to this small
+    file's size less one byte so that the test needs no gigabytes."""
+    import zipfile
+
+    import prvd.schema
+
+    d = _demo_copy(small_demo, tmp_path)
+    with zipfile.ZipFile(d / "tracks.npz") as archive:
+        inflated = sum(i.file_size for i in archive.infolist())
+    monkeypatch.setattr(prvd.schema, "MAX_NPZ_BYTES", inflated - 1)
+    assert main(["learn", str(d), "--tracks", "vision", "--out", str(tmp_path / "out"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert f"{d / 'tracks.npz'}: its arrays inflate to" in err, err
+    assert "an array file of prvd may hold" in err, err
+    monkeypatch.setattr(prvd.schema, "MAX_NPZ_BYTES", inflated)  # at the bound: read
+    assert prvd.schema.read_npz(d / "tracks.npz", ValueError)["time"].size > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["demo"]
