@@ -395,6 +395,21 @@ def _check_file(command: str, out: OutputFile) -> None:
                                     f"wrote itself: move it away or choose another {out.what}")
 
 
+def check_parents(path: str | os.PathLike, what: str = "--out") -> None:
+    """Refuses an output whose nearest existing parent is not a folder.
+
+    Raises:
+        OutputExistsError: A parent of ``path`` is a file; the message names it.
+    """
+    p = Path(path)
+    for parent in p.parents:
+        if parent.exists() or parent.is_symlink():
+            if not parent.is_dir():
+                raise OutputExistsError(f"{what} {p}: {parent} is a file, not a folder; "
+                                        "choose another output")
+            break
+
+
 def check_outputs(
     command: str, inputs: Iterable[str | os.PathLike | None],
     outputs: Iterable[str | os.PathLike | Output | None],
@@ -416,12 +431,7 @@ def check_outputs(
     outs = [o for o in map(_as_output, outputs) if o is not None]
     for out in outs:
         p = Path(out.path)
-        for parent in p.parents:
-            if parent.exists() or parent.is_symlink():
-                if not parent.is_dir():
-                    raise OutputExistsError(f"{out.what} {p}: {parent} is a file, not a folder; "
-                                            "choose another output")
-                break
+        check_parents(p, out.what)
         for src in ins:
             folder = isinstance(out, OutputFolder) or p.is_dir()  # a file in place of a folder
             if _same_file(p, src) or (folder and src.is_file() and _contains(p, src)):

@@ -464,14 +464,20 @@ def test_cameras_at_one_place_triangulate_to_nan_not_an_error():
     (dict(fps="30"), r"fps = '30' is not a number"),
     (dict(rig=StereoRigSpec(width=100_000)), r"rig.width = 100000 is above 4096 px"),
     (dict(demos=0), r"demos = 0 is below 1"),
-], ids=["fps-nan", "fps-1e6", "fps-string", "width-1e5", "demos-0"])
+    (dict(seed=0.5), r"seed = 0.5 is not an integer"),
+    (dict(out="file/set"), r"--out .*file/set: .*file is a file, not a folder"),
+], ids=["fps-nan", "fps-1e6", "fps-string", "width-1e5", "demos-0", "seed-0.5", "out-under-a-file"])
 def test_generate_demos_bounds_as_the_cli(tmp_path, kwargs, expected):
     from prvd.errors import PrvdError
 
+    (tmp_path / "file").write_text("mine")
+    if "out" in kwargs:
+        kwargs["out"] = tmp_path / kwargs["out"]
     with pytest.raises(PrvdError, match=expected):
-        generate_demos("pick_place", **{"demos": 1, "rig": RIG, "fps": 5.0, **kwargs}, out=tmp_path / "set",
-                       progress=False)
-    assert list(tmp_path.iterdir()) == []  # no empty out folder
+        generate_demos("pick_place", **{"demos": 1, "rig": RIG, "fps": 5.0, "out": tmp_path / "set",
+                                        **kwargs}, progress=False)
+    assert [p.name for p in tmp_path.iterdir()] == ["file"]  # no empty out folder
+    assert (tmp_path / "file").read_text() == "mine"
 
 
 def test_generate_demo_overwrites_only_a_demo_dir_prvd_wrote(tmp_path):

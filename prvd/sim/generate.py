@@ -37,11 +37,13 @@ from ..command import (
     DEMOS,
     FOVY,
     FPS,
+    LAYOUT_SEED,
     PIXELS,
     SEED,
     VERGENCE,
     OutputFolder,
     check_folder,
+    check_parents,
     missing_folders,
     not_prvd_output,
     remove_empty_folders,
@@ -597,9 +599,11 @@ def generate_demo(
     if video not in VIDEO_FORMATS:
         raise PrvdError(f"unknown view format {video!r}; valid: {', '.join(VIDEO_FORMATS)}")
     rig = rig or StereoRigSpec()
+    LAYOUT_SEED.check(seed, "seed")  # a 32-bit seed, as the layout's
     _check_arguments(fps, rig, layout_seed)
     conditions = _checked_conditions(conditions, rig)
     out = Path(out)
+    check_parents(out, "out")
     if out.exists() or out.is_symlink():
         if not overwrite:
             raise OutputExistsError(f"{out} exists; pass overwrite=True (--overwrite) to replace it")
@@ -664,6 +668,7 @@ def _check_output(out: Path, overwrite: bool) -> list[Path]:
     """Existing demo dirs in ``out`` that may be replaced; refuses anything prvd did not write
     (:func:`prvd.command.check_folder`: a folder is prvd's demo dir by its format field and
     layout, a symbolic link never is)."""
+    check_parents(out)
     existing = check_folder("generate", OutputFolder(out, overwrite))
     return [p for p in existing if p.is_dir() and (p / "meta.json").is_file()]
 
