@@ -46,12 +46,20 @@ def load_effectors(
         raise UnknownNameError("tracks source", source, TRACK_SOURCES)
     effectors: list[EffectorTrajectory] = []
     features: dict[str, list[np.ndarray]] = {}
+    first: tuple[Path, list[str]] | None = None
     for n, d in enumerate(demo_dirs):
         demo = DemoReader(d)
         tracks = None
         if source == "vision":
             tracks = _tracks_of(demo, tracks_dir)
         effector, paths = effector_from_demo(demo, tracks)
+        # The grip markers' bundles pair each demo's path by name: every demo must grip with the same.
+        if first is None:
+            first = (demo.path, list(paths))
+        elif list(paths) != first[1]:
+            raise DatasetError(f"{demo.path / 'markers.json'}: grip.markers: {', '.join(paths)}; expected "
+                               f"those of {first[0]}, {', '.join(first[1])}: the demos of one learned path "
+                               "are of one glove")
         effectors.append(effector)
         for name, p in paths.items():
             features.setdefault(name, []).append(p)

@@ -693,3 +693,26 @@ def test_an_npz_that_would_inflate_past_the_bound_is_refused(small_demo, tmp_pat
     monkeypatch.setattr(prvd.schema, "MAX_NPZ_BYTES", inflated)  # at the bound: read
     assert prvd.schema.read_npz(d / "tracks.npz", ValueError)["time"].size > 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["demo"]
+
+
+def test_demos_of_two_gloves_are_not_learned_as_one(small_demo, tmp_path, capsys):
+    """The grip markers' bundles pair the demos' paths by marker name; a demo whose grip names
+    others would be paired with the wrong demonstration."""
+    import json
+    import shutil
+
+    s = tmp_path / "set"
+    for name in ("demo_000", "demo_001"):
+        shutil.copytree(small_demo, s / name)
+        (s / name / "tracks.npz").unlink()
+    other = s / "demo_001"
+    markers = json.loads((other / "markers.json").read_text())
+    markers["markers"][0]["name"] = "thumb2"
+    markers["grip"]["markers"] = ["thumb2", "index"]
+    (other / "markers.json").write_text(json.dumps(markers))
+    _array("marker_names", lambda v: np.array(["thumb2", *v[1:]]))(other / "truth.npz")
+    assert main(["learn", str(s), "--out", str(tmp_path / "out"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert (f"{other / 'markers.json'}: grip.markers: thumb2, index; expected those of {s / 'demo_000'}, "
+            "thumb, index") in err, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["set"]
