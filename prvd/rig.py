@@ -81,6 +81,14 @@ class Camera:
                                    "(R Rᵀ = I and det R = +1, within 1e-6)")
         if self.K[0, 0] <= 0 or self.K[1, 1] <= 0:
             raise CalibrationError(f"camera {self.name!r}: focal lengths must be positive")
+        # The calibration as Python floats for :meth:`project_point` (indexing numpy arrays
+        # element by element costs ~0.1 µs a scalar; the filter projects ~80 points a frame).
+        object.__setattr__(self, "_scalars", (
+            tuple(float(v) for v in self.R.ravel()), tuple(float(v) for v in self.t),
+            tuple(float(v) for v in self.dist),
+            (float(self.K[0, 0]), float(self.K[0, 1]), float(self.K[0, 2]), float(self.K[1, 1]),
+             float(self.K[1, 2])),
+        ))
 
     @property
     def position(self) -> np.ndarray:
@@ -166,35 +174,36 @@ class Camera:
         scalar arithmetic for the per-frame filter updates, where array overhead would
         dominate. None for a point at or behind the optical centre.
         """
-        R, t = self.R, self.t
-        px, py, pz = float(p_world[0]), float(p_world[1]), float(p_world[2])
-        X = R[0, 0] * px + R[0, 1] * py + R[0, 2] * pz + t[0]
-        Y = R[1, 0] * px + R[1, 1] * py + R[1, 2] * pz + t[1]
-        Z = R[2, 0] * px + R[2, 1] * py + R[2, 2] * pz + t[2]
+        (r00, r01, r02, r10, r11, r12, r20, r21, r22), (t0, t1, t2), dist, intrinsics = self._scalars
+        px, py, pz = (float(v) for v in p_world[:3])
+        X = r00 * px + r01 * py + r02 * pz + t0
+        Y = r10 * px + r11 * py + r12 * pz + t1
+        Z = r20 * px + r21 * py + r22 * pz + t2
         if Z <= 0.0:
             return None
         iz = 1.0 / Z
         x, y = X * iz, Y * iz
-        k1, k2, p1, p2, k3 = (float(c) for c in self.dist)
+        k1, k2, p1, p2, k3 = dist
         r2 = x * x + y * y
         radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
         dr = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)
         xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
         yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-        fx, skew, cx = float(self.K[0, 0]), float(self.K[0, 1]), float(self.K[0, 2])
-        fy, cy = float(self.K[1, 1]), float(self.K[1, 2])
+        fx, skew, cx, fy, cy = intrinsics
         a = radial + 2.0 * x * x * dr + 2.0 * p1 * y + 6.0 * p2 * x  # dxd/dx
         b = 2.0 * x * y * dr + 2.0 * p1 * x + 2.0 * p2 * y  # dxd/dy = dyd/dx
         d = radial + 2.0 * y * y * dr + 6.0 * p1 * y + 2.0 * p2 * x  # dyd/dy
         # d(u, v)/d(x, y) = Kxy @ D, then d(x, y)/d p_camera = [[iz, 0, -x iz], [0, iz, -y iz]].
         j00, j01 = fx * a + skew * b, fx * b + skew * d
         j10, j11 = fy * b, fy * d
-        J_cam = np.array([
-            [j00 * iz, j01 * iz, -(j00 * x + j01 * y) * iz],
-            [j10 * iz, j11 * iz, -(j10 * x + j11 * y) * iz],
+        a0, a1, a2 = j00 * iz, j01 * iz, -(j00 * x + j01 * y) * iz
+        b0, b1, b2 = j10 * iz, j11 * iz, -(j10 * x + j11 * y) * iz
+        J = np.array([  # d(u, v)/d p_camera times d p_camera / d p_world = R
+            [a0 * r00 + a1 * r10 + a2 * r20, a0 * r01 + a1 * r11 + a2 * r21, a0 * r02 + a1 * r12 + a2 * r22],
+            [b0 * r00 + b1 * r10 + b2 * r20, b0 * r01 + b1 * r11 + b2 * r21, b0 * r02 + b1 * r12 + b2 * r22],
         ])
         uv = np.array([fx * xd + skew * yd + cx, fy * yd + cy])
-        return uv, J_cam @ R
+        return uv, J
 
     def undistort_pixels(self, pixels: np.ndarray, iterations: int = 20) -> np.ndarray:
         """Normalised image coordinates of pixels, with the lens distortion removed.

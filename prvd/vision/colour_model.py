@@ -205,10 +205,13 @@ class MarkerColourModel:
 
     def _bins(self, image: np.ndarray) -> np.ndarray:
         """Flat table index of every pixel, classifying the bins not seen before."""
-        q = (np.asarray(image, dtype=np.uint8) >> 2).astype(np.intp)
-        idx = (q[..., 0] << 12) | (q[..., 1] << 6) | q[..., 2]
-        unknown = np.unique(idx[self.table[idx] == UNKNOWN])
-        if unknown.size:
+        q = np.asarray(image, dtype=np.uint8) >> 2
+        idx = q[..., 0].astype(np.intp) << 12
+        idx |= q[..., 1].astype(np.intp) << 6
+        idx |= q[..., 2]
+        fresh = self.table[idx] == UNKNOWN
+        if fresh.any():  # most windows fall in bins seen before: no sort of their indices
+            unknown = np.unique(idx[fresh])
             rgb = np.stack([unknown >> 12, (unknown >> 6) & 63, unknown & 63], axis=1) * BIN + (BIN - 1) / 2.0
             labels = np.asarray(self.clusterer.predict(rgb), dtype=np.int16)
             self.table[unknown] = labels

@@ -134,6 +134,7 @@ EDGE_SIGMA_FLOOR = 0.1  # [px] least noise of a ray's edge (rasterisation, blur)
 # IEC 61966-2-1 transfer function: 8-bit sRGB to linear light (cameras encode their output so).
 _V = np.arange(256) / 255.0
 SRGB_TO_LINEAR = np.where(_V <= 0.04045, _V / 12.92, ((_V + 0.055) / 1.055) ** 2.4).astype(np.float32)
+_SRGB_LUT = SRGB_TO_LINEAR.reshape(1, 256)  # as cv2.LUT takes it (the same table, one pass in C)
 del _V
 
 
@@ -187,8 +188,10 @@ def _outline(blob: Blob) -> tuple[np.ndarray, float] | None:
         return None
     mask = blob.mask.astype(np.uint8)
     if blob.area >= OPEN_MIN_AREA:
-        opened = cv2.morphologyEx(np.pad(mask, 1), cv2.MORPH_OPEN, _CROSS)[1:-1, 1:-1]
-        if opened.any():
+        # Outside the box is background (border 0), not OpenCV's default of no erosion there.
+        opened = cv2.morphologyEx(mask, cv2.MORPH_OPEN, _CROSS, borderType=cv2.BORDER_CONSTANT,
+                                  borderValue=0)
+        if cv2.countNonZero(opened):
             mask = opened
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
@@ -416,9 +419,12 @@ def fit_edges(
         The :class:`EdgeFit`, or None when too few rays, or too short an arc, show an edge.
     """
     S = predicted.shape
-    normals = _UNIT @ np.linalg.inv(S)  # normals of the ellipse c + S u map by S⁻ᵀ
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    reach = predicted.extent() + 3.0 + float(_RAY_T[-1])
+    S_inv, r = _inverse(S)
+    normals = _UNIT @ S_inv  # normals of the ellipse c + S u map by S⁻ᵀ
+    normals /= np.sqrt(np.einsum("ij,ij->i", normals, normals))[:, None]
+    ray = _Rays(_UNIT @ S.T, _RAY_T[None, :, None] * normals[:, None, :], normals)
+    reach = np.sqrt(np.einsum("ij,ij->i", S, S)) + 3.0 + float(_RAY_T[-1])  # the outline's extent, and more
+    starts = [np.asarray(start, float) for start in starts]
     lo = np.min(starts, axis=0) - reach
     hi = np.max(starts, axis=0) + reach
     h, w = image.shape[:2]
@@ -426,26 +432,29 @@ def fit_edges(
     x1, y1 = min(int(hi[0]) + 2, w), min(int(hi[1]) + 2, h)
     if x1 - x0 < 2 or y1 - y0 < 2 or blob.mask is None:
         return None
-    linear = SRGB_TO_LINEAR[image[y0:y1, x0:x1]]
+    linear = cv2.LUT(image[y0:y1, x0:x1], _SRGB_LUT)
     bx0, by0, bx1, by1 = blob.bbox
-    colour = SRGB_TO_LINEAR[image[by0:by1, bx0:bx1]][blob.mask].mean(axis=0)
+    if x0 <= bx0 and y0 <= by0 and bx1 <= x1 and by1 <= y1:
+        colour = linear[by0 - y0:by1 - y0, bx0 - x0:bx1 - x0][blob.mask].mean(axis=0)
+    else:
+        colour = SRGB_TO_LINEAR[image[by0:by1, bx0:bx1]][blob.mask].mean(axis=0)
     norm = float(np.linalg.norm(colour))
     if norm <= 0:
         return None
     m_hat = colour / norm
     offset = np.array([x0, y0], float)
     if contain:
-        ys, xs = np.nonzero(blob.mask)
-        pixels = np.stack([xs + bx0, ys + by0], axis=1).astype(float)
-        S_inv, r = _inverse(S)
+        # The farthest pixel from a centre in the outline's metric is a corner of the blob's
+        # convex hull (the metric is convex): the hull's points stand for all the pixels.
+        hull = cv2.convexHull(cv2.findNonZero(blob.mask.view(np.uint8)))[:, 0, :]
+        pixels = (hull + (bx0, by0)).astype(float)
     fits: list[EdgeFit] = []
     tried: list[np.ndarray] = []
     for start in starts:
-        start = np.asarray(start, float)
         if any(np.linalg.norm(start - t) < EDGE_START_MERGE for t in tried):
             continue
         tried.append(start)
-        fit = _fit_edges_from(linear, offset, start, S, normals, m_hat)
+        fit = _fit_edges_from(linear, offset, start, S, ray, m_hat)
         if fit is not None and contain:
             if np.max(np.linalg.norm((pixels - fit.centre) @ S_inv.T, axis=1)) * r > r + OUTSIDE_TOL:
                 fit = None
@@ -467,20 +476,35 @@ def fit_edges(
     return best._replace(covariance=best.covariance + spread)
 
 
-def _ray_edges(linear: np.ndarray, offset: np.ndarray, centre: np.ndarray, S: np.ndarray,
-               normals: np.ndarray, m_hat: np.ndarray) -> np.ndarray:
+class _Rays(NamedTuple):
+    """The rays of one predicted outline, about a centre at the origin.
+
+    Attributes:
+        outline: (rays, 2) the outline's points in [px].
+        along: (rays, samples, 2) the samples' offsets from them along the normals in [px].
+        normals: (rays, 2) unit outward normals.
+    """
+
+    outline: np.ndarray
+    along: np.ndarray
+    normals: np.ndarray
+
+
+def _ray_edges(linear: np.ndarray, offset: np.ndarray, centre: np.ndarray, ray: _Rays,
+               m_hat: np.ndarray) -> np.ndarray:
     """(rays,) offset [px] of the edge along each ray's normal from the outline about ``centre``
     (``_NO_EDGE``: none, or the ray leaves the image crop ``linear`` whose corner is ``offset``)."""
-    base = centre - offset + _UNIT @ S.T
-    maps = (base[:, None, :] + _RAY_T[None, :, None] * normals[:, None, :]).astype(np.float32)
+    base = centre - offset + ray.outline
+    maps = (base[:, None, :] + ray.along).astype(np.float32)
     h, w = linear.shape[:2]
-    lo, hi = maps.min(axis=1), maps.max(axis=1)
+    first, final = maps[:, 0], maps[:, -1]  # a ray is a segment: its extremes are its ends
+    lo, hi = np.minimum(first, final), np.maximum(first, final)
     inside = (lo[:, 0] >= 0) & (lo[:, 1] >= 0) & (hi[:, 0] <= w - 1) & (hi[:, 1] <= h - 1)
     profile = cv2.remap(linear, maps, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     B = 0.5 * (profile[:, -1] + profile[:, -2])  # (rays, 3): 2-2.5 px outside
     step = profile[:, _INSIDE_SAMPLE] - B
-    bb = (B * B).sum(axis=1)
-    contrast = (step * step).sum(axis=1)
+    bb = np.einsum("ij,ij->i", B, B)
+    contrast = np.einsum("ij,ij->i", step, step)
     mb = B @ m_hat
     det = bb - mb * mb  # Gram determinant of (m̂, B), |m̂| = 1
     unmix = (bb >= UNMIX_FLOOR**2) & (det >= UNMIX_MIN_SIN**2 * bb)
@@ -515,14 +539,15 @@ def _shift(normals: np.ndarray, t: np.ndarray, on: np.ndarray) -> np.ndarray:
 
 
 def _fit_edges_from(linear: np.ndarray, offset: np.ndarray, start: np.ndarray, S: np.ndarray,
-                    normals: np.ndarray, m_hat: np.ndarray) -> EdgeFit | None:
+                    ray: _Rays, m_hat: np.ndarray) -> EdgeFit | None:
     """:func:`fit_edges` from one start: rays about the start, a robust least-squares fit of the
     centre's shift, and rays again about the shifted centre if it moved far
     (``EDGE_RESAMPLE``)."""
     centre = start.copy()
+    normals = ray.normals
     gate = EDGE_START_GATE
     for _ in range(2):
-        t = _ray_edges(linear, offset, centre, S, normals, m_hat)
+        t = _ray_edges(linear, offset, centre, ray, m_hat)
         on = np.abs(t) <= gate
         shift = np.zeros(2)
         for _ in range(4):
