@@ -320,3 +320,46 @@ def test_predicted_pixels_follow_every_change_of_state():
     check()
     f.carry(p0 + np.array([0.0, 0.05, 0.0]), np.zeros(3))
     check()
+
+
+def test_one_view_marker_keeps_its_depth_with_a_rigid_partner():
+    """A marker seen by the left camera only for a second (30 frames) while it accelerates in
+    depth: one view fixes two directions, so its depth drifts with the motion model; a partner
+    measured in both views, at a known distance along the left ray (a glove's rigid pair),
+    holds it within 3 sigma of that distance's std plus the partner's depth floor."""
+    cams = _workcell_rig()
+    rng = np.random.default_rng(3)
+    ray = cams[0].R[2]  # the left camera's optical axis [unit]
+    offset = 0.1 * ray  # partner 0.1 m farther along the ray: the distance fixes the depth
+    distance_sigma = 0.002  # [m] the pair's spread
+
+    def truth(k):
+        t = k / FPS
+        return CENTRE + np.array([0.1 * t, 0.0, 0.0]) + 0.15 * t * t * ray  # 0.3 m/s² in depth
+
+    def run(hold: bool) -> float:
+        f = StereoIEKF(cams, 1.0 / FPS, accel_sigma=2.0, pixel_sigma=SIGMA_PX)
+        f.initialize(truth(0), v=np.array([0.1, 0.0, 0.0]), velocity_sigma=0.05)
+        worst = 0.0
+        for k in range(1, 31):
+            f.predict()
+            p = truth(k)
+            pixels = _project(cams, p) + rng.normal(0.0, SIGMA_PX, (2, 2))
+            pixels[1] = np.nan  # the right view does not show it
+            f.update(pixels)
+            if hold:
+                partner = triangulate(cams, _project(cams, p + offset) + rng.normal(0.0, SIGMA_PX, (2, 2)))
+                f.update_distance(partner, 0.1, distance_sigma)
+            worst = max(worst, abs(float((f.position - p) @ ray)))
+        return worst
+
+    floor = stereo_depth_sigma(1.11, F_PX, BASELINE, SIGMA_PX)  # the partner's depth std [m]
+    bound = 3.0 * np.hypot(distance_sigma, floor)
+    assert run(hold=True) < bound
+    assert run(hold=False) > bound  # the geometry: one view alone does not fix the depth
+
+
+def test_update_distance_refuses_a_bad_sigma():
+    cams, f, _ = _tracking_filter()
+    with pytest.raises(PrvdError, match="sigma"):
+        f.update_distance(np.zeros(3), 0.1, 0.0)

@@ -15,7 +15,9 @@ Coherence with the hand (:class:`HandShape`): the glove's markers sit on one han
 distance between two of them keeps to a range (fixed on the back of the hand, a few
 centimetres of play between fingertips). The ranges are learned from the tracks themselves,
 frames where both markers are measured in both views, so nothing about a particular glove is
-built in. Cost: microseconds a call.
+built in. It also keeps each pair's running mean and std of distance: a pair whose distance
+spreads by less than ``RIGID_SIGMA`` is rigid on the glove (:meth:`HandShape.rigid`), and the
+tracker holds a poorly measured marker's depth with it. Cost: microseconds a call.
 """
 
 from __future__ import annotations
@@ -63,6 +65,18 @@ SHAPE_RATE = 0.15
 MIN_SPAN = 0.2
 
 
+# A pair whose learned distance spreads by less than this std [m] is rigid on the glove and
+# holds a marker's depth: middle to index fingertip 0.4-2.4 mm, middle to wrist 2-4.5 mm over
+# the generator's demos (truth), against 28-31 mm for thumb to middle.
+RIGID_SIGMA = 0.004
+# Frames of a pair (1 s at 30 fps) before its mean distance holds anything: its spread must
+# be known first.
+RIGID_MIN_SAMPLES = 30
+# A constraint whose normalised innovation exceeds this is not applied: the pair flexes now
+# (a grasp), or the partner's estimate is off.
+RIGID_GATE = 4.0
+
+
 class HandShape:
     """The glove's geometry as the tracks show it: the range of each pair of markers'
     distance, learned from frames where both are measured in both views.
@@ -95,6 +109,10 @@ class HandShape:
         self.min_samples = min_samples
         self.step = rate * dt
         self.min_span = min_span
+        # Running mean and second moment of each pair's distance [m], [m²] (rigid pairs).
+        self.count = np.zeros((n_markers, n_markers), int)
+        self.mean = np.zeros((n_markers, n_markers))
+        self.m2 = np.zeros((n_markers, n_markers))
 
     def learn(self, positions: np.ndarray, confident: np.ndarray) -> None:
         """Widens the ranges with one frame.
@@ -114,6 +132,26 @@ class HandShape:
         self.lo[block] = np.where(young, np.minimum(lo, d), np.minimum(lo, np.maximum(d, lo - self.step)))
         self.hi[block] = np.where(young, np.maximum(hi, d), np.maximum(hi, np.minimum(d, hi + self.step)))
         self.samples[block] += 1
+        self._learn_moments(idx, d)
+
+    def _learn_moments(self, idx: np.ndarray, d: np.ndarray) -> None:
+        """Welford's running mean and variance of the distances ``d`` [m] of markers ``idx``:
+        every confident frame counts, so a pair that flexes later stops being rigid."""
+        block = np.ix_(idx, idx)
+        n1 = self.count[block] + 1
+        mean = self.mean[block]
+        mean1 = mean + (d - mean) / n1
+        self.m2[block] = self.m2[block] + (d - mean) * (d - mean1)
+        self.count[block], self.mean[block] = n1, mean1
+
+    def rigid(self, m: int, others: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The rigid pairs of marker ``m`` among marker indices ``others``: (their indices,
+        mean distances [m], distance stds [m]), pairs spreading less than ``RIGID_SIGMA``."""
+        others = np.asarray(others, int)
+        n = self.count[m, others]
+        std = np.sqrt(self.m2[m, others] / np.maximum(n - 1, 1))
+        use = (n >= RIGID_MIN_SAMPLES) & (std < RIGID_SIGMA)
+        return others[use], self.mean[m, others[use]], std[use]
 
     def violations(self, m: int, p: np.ndarray, others: np.ndarray, positions: np.ndarray) -> tuple[int, int]:
         """(pairs out of range, pairs with a learned range) of marker ``m`` at ``p`` [m] with

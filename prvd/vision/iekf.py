@@ -270,6 +270,43 @@ class StereoIEKF:
         x[3:6] = velocity
         self._set(x, self._P)
 
+    def update_distance(self, anchor: np.ndarray, distance: float, sigma: float) -> float:
+        """Corrects the state with a soft constraint: the point lies ``distance`` from ``anchor``.
+
+        An EKF update with the scalar measurement h(p) = |p − anchor|, H = (p − anchor)ᵀ / |p − anchor|
+        (one direction only: the constraint says nothing across the line to the anchor). The
+        tracker holds a marker's depth with the glove's rigid pairs this way.
+
+        Args:
+            anchor: (3,) the other point in [m].
+            distance: Expected distance in [m].
+            sigma: Std of the constraint in [m] (the pair's spread and the anchor's error).
+
+        Returns:
+            The normalised innovation (|p − anchor| − distance) / sqrt(H P Hᵀ + σ²) before the
+            update (unitless); NaN, and nothing changed, when the point sits on the anchor.
+
+        Raises:
+            PrvdError: The filter is not initialised, or a non-positive or non-finite sigma.
+        """
+        if not (math.isfinite(sigma) and sigma > 0):
+            raise PrvdError(f"update_distance: sigma must be positive, got {sigma}")
+        x, P = self._require()
+        delta = x[:3] - np.asarray(anchor, dtype=float)
+        r = float(np.linalg.norm(delta))
+        if not (math.isfinite(r) and r > 1e-9):
+            return math.nan
+        H = delta / r
+        PHt = P[:, :3] @ H  # (n,)
+        S = float(H @ PHt[:3]) + sigma * sigma
+        nu = float(distance) - r
+        K = PHt / S
+        A = np.eye(self.dim)
+        A[:, :3] -= np.outer(K, H)
+        P_new = A @ P @ A.T + np.outer(K, K) * sigma * sigma  # Joseph form
+        self._set(x + K * nu, 0.5 * (P_new + P_new.T))
+        return -nu / math.sqrt(S)
+
     def predict(self) -> None:
         """Propagates the state by one frame, ``dt``, with the motion model."""
         x, P = self._require()

@@ -32,6 +32,12 @@ that the hand's shape does not know yet must also be seen to move with the marke
 when it was found, once they have travelled ``COMOTION_TRAVEL``. A
 track whose distances to most of the other markers leave their ranges (it took an object of
 its colour, and the hand moved on) is dropped: a doubtful marker is lost, not measured.
+The glove's rigid pairs (a distance that the tracks show barely changes, e.g. middle
+fingertip to index fingertip or to the wrist) hold the depth of a marker measured in one view,
+or as a partly hidden outline, or predicted: one soft distance constraint per rigid partner
+measured in both views (:meth:`StereoTracker._hold_shape`). A marker measured in one view
+whose position std still exceeds ``ONE_VIEW_SIGMA`` is reported predicted: its depth is a
+guess.
 
 Colours: a marker whose colour the first frames do not show (the marker is out of view, or
 markers.json names a colour no marker on the glove has) is *absent* from the colour model
@@ -66,7 +72,7 @@ from ..errors import DatasetError
 from ..rig import Camera
 from ..tracks import LOST, MEASURED_BOTH, MEASURED_ONE, PREDICTED, Tracks
 from .blobs import Blob, Window, find_blobs
-from .coherence import HandShape, deviation
+from .coherence import RIGID_GATE, HandShape, deviation
 from .colour_model import NEAR_NOMINAL, MarkerColourModel
 from .frame_report import FrameReport, MarkerView, nothing_seen
 from .iekf import StereoIEKF
@@ -130,6 +136,13 @@ CONFIRM_FRAMES = 2
 # is not reported.
 COMOTION_TRAVEL = 0.03
 COMOTION_NOISE = 0.01
+# A marker measured in one view only is reported measured while its position std stays under
+# this [m], twice the ~10 mm a two-view track keeps along its depth at this rig (0.5 px per
+# view, ~26 mm of depth per pixel of disparity); beyond it the depth is a guess, so predicted.
+ONE_VIEW_SIGMA = 0.02
+# Unmodelled error [m] of a rigid pair's distance constraint: the partner's estimate beyond its
+# filter covariance (a tracked marker's RMS error is 1.5-2 mm).
+SHAPE_HOLD_NOISE = 0.002
 
 
 class UnknownMarkerColour(DatasetError):
@@ -219,6 +232,7 @@ class _MarkerTrack:
         self.anchor: tuple[np.ndarray, dict[int, np.ndarray]] | None = None
         self.colour: tuple[np.ndarray, np.ndarray] | None = None  # (mean, second moment) [RGB]
         self.colour_inverse: np.ndarray | None = None
+        self.partial = False  # this frame's measurement missed a view or fitted a cut outline
         self.carried = False
         self.kappa = np.ones(n_views)  # fill ratio κ of a whole blob, per view
 
@@ -658,6 +672,7 @@ class StereoTracker:
                 blobs = self._blobs(frames, m, windows)
                 chosen = self._choose(m, self._measure(m, blobs, windows, images, frames))
                 n_views = sum(c is not None for c in chosen)
+                track.partial = n_views < C or any(c.measurement.kind != "whole" for c in chosen)
                 measured = np.full((C, 2), np.nan)
                 if n_views:
                     pix = np.stack([c.pixel if c is not None else np.full(2, np.nan) for c in chosen])
@@ -699,6 +714,7 @@ class StereoTracker:
             track.age += 1
         self._drop_incoherent(status)
         self._carry_unseen(status)
+        self._hold_shape(status)
         for m, track in enumerate(self.tracks):
             if track.filter is None:
                 continue
@@ -716,6 +732,8 @@ class StereoTracker:
             if track.tentative:
                 status[m] = LOST  # not reported before it is confirmed
                 continue
+            if status[m] == MEASURED_ONE and sigma > ONE_VIEW_SIGMA:
+                status[m] = PREDICTED  # one view fixed two directions; the depth is a guess
             position[m] = track.filter.position
             covariance[m] = track.filter.position_covariance
         self.shape.learn(position, status == MEASURED_BOTH)
@@ -773,6 +791,33 @@ class StereoTracker:
                 status[m] = LOST
                 both.remove(m)
 
+
+    def _hold_shape(self, status: np.ndarray) -> None:
+        """Holds each tracked marker to its rigid pairs (:meth:`HandShape.rigid`) with the markers
+        measured in both views: one soft distance constraint per pair on its filter. One view's
+        pixels, or two views' at this rig's disparity (~26 mm of depth a pixel), fix a marker's
+        depth poorly; the glove's rigid pairs fix it along the lines to their partners."""
+        confident = [n for n, t in enumerate(self.tracks)
+                     if status[n] == MEASURED_BOTH and t.filter is not None and not t.tentative]
+        if not confident:
+            return
+        anchors = {n: (self.tracks[n].filter.position, self.tracks[n].filter.position_covariance)
+                   for n in confident}
+        for m, track in enumerate(self.tracks):
+            # A marker whose views are whole fixes its own depth as well as the pair would.
+            if track.filter is None or track.tentative or status[m] == LOST or not track.partial:
+                continue
+            partners, means, stds = self.shape.rigid(m, np.array([n for n in confident if n != m], int))
+            for n, mean, std in zip(partners, means, stds):
+                q, Q = anchors[int(n)]
+                line = track.filter.position - q
+                line = line / max(float(np.linalg.norm(line)), 1e-9)
+                sigma = math.sqrt(std**2 + float(line @ Q @ line) + SHAPE_HOLD_NOISE**2)
+                S = math.sqrt(float(line @ track.filter.position_covariance @ line) + sigma**2)
+                if abs(float(np.linalg.norm(track.filter.position - q)) - mean) <= RIGID_GATE * S:
+                    track.filter.update_distance(q, mean, sigma)
+            if len(partners) and track.history:
+                track.history[-1] = track.filter.position.copy()
 
     def _carry_unseen(self, status: np.ndarray) -> None:
         """Moves each unseen marker with the mean motion of the markers measured in both
