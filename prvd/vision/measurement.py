@@ -105,6 +105,7 @@ EDGE_KAPPA = 0.95
 # interpolated between them (bilinear samples vary smoothly over a blurred edge).
 _RAY_T = np.arange(-3.0, 2.51, 0.5, dtype=np.float32)
 _INSIDE_SAMPLE = 3  # the sample 1.5 px inside: the marker's level for a step edge
+_RAY_T3 = _RAY_T[None, :, None]
 _ANGLES = np.arange(EDGE_RAYS) * (2 * math.pi / EDGE_RAYS)
 _UNIT = np.stack([np.cos(_ANGLES), np.sin(_ANGLES)], axis=1)
 # [px] a fit that moved the centre farther samples its rays again about the new centre (the
@@ -420,13 +421,12 @@ def fit_edges(
     """
     S = predicted.shape
     S_inv, r = _inverse(S)
-    normals = _UNIT @ S_inv  # normals of the ellipse c + S u map by S⁻ᵀ
-    normals /= np.sqrt(np.einsum("ij,ij->i", normals, normals))[:, None]
-    ray = _Rays(_UNIT @ S.T, _RAY_T[None, :, None] * normals[:, None, :], normals)
+    ray = _rays(S, S_inv, r)
     reach = np.sqrt(np.einsum("ij,ij->i", S, S)) + 3.0 + float(_RAY_T[-1])  # the outline's extent, and more
     starts = [np.asarray(start, float) for start in starts]
-    lo = np.min(starts, axis=0) - reach
-    hi = np.max(starts, axis=0) + reach
+    corners = np.array(starts)
+    lo = corners.min(axis=0) - reach
+    hi = corners.max(axis=0) + reach
     h, w = image.shape[:2]
     x0, y0 = max(int(lo[0]), 0), max(int(lo[1]), 0)
     x1, y1 = min(int(hi[0]) + 2, w), min(int(hi[1]) + 2, h)
@@ -434,19 +434,20 @@ def fit_edges(
         return None
     linear = cv2.LUT(image[y0:y1, x0:x1], _SRGB_LUT)
     bx0, by0, bx1, by1 = blob.bbox
+    mask = blob.mask.view(np.uint8)
     if x0 <= bx0 and y0 <= by0 and bx1 <= x1 and by1 <= y1:
-        colour = linear[by0 - y0:by1 - y0, bx0 - x0:bx1 - x0][blob.mask].mean(axis=0)
+        colour = np.array(cv2.mean(linear[by0 - y0:by1 - y0, bx0 - x0:bx1 - x0], mask)[:3])
     else:
-        colour = SRGB_TO_LINEAR[image[by0:by1, bx0:bx1]][blob.mask].mean(axis=0)
+        colour = np.array(cv2.mean(cv2.LUT(image[by0:by1, bx0:bx1], _SRGB_LUT), mask)[:3])
     norm = float(np.linalg.norm(colour))
     if norm <= 0:
         return None
-    m_hat = colour / norm
+    m_hat = (colour / norm).astype(np.float32)  # the crop's precision: no mixed-type products
     offset = np.array([x0, y0], float)
     if contain:
         # The farthest pixel from a centre in the outline's metric is a corner of the blob's
         # convex hull (the metric is convex): the hull's points stand for all the pixels.
-        hull = cv2.convexHull(cv2.findNonZero(blob.mask.view(np.uint8)))[:, 0, :]
+        hull = cv2.convexHull(cv2.findNonZero(mask))[:, 0, :]
         pixels = (hull + (bx0, by0)).astype(float)
     fits: list[EdgeFit] = []
     tried: list[np.ndarray] = []
@@ -456,7 +457,8 @@ def fit_edges(
         tried.append(start)
         fit = _fit_edges_from(linear, offset, start, S, ray, m_hat)
         if fit is not None and contain:
-            if np.max(np.linalg.norm((pixels - fit.centre) @ S_inv.T, axis=1)) * r > r + OUTSIDE_TOL:
+            q = (pixels - fit.centre) @ S_inv.T
+            if math.sqrt(float(np.einsum("ij,ij->i", q, q).max())) * r > r + OUTSIDE_TOL:
                 fit = None
         if fit is not None:
             fits.append(fit)
@@ -480,61 +482,67 @@ class _Rays(NamedTuple):
     """The rays of one predicted outline, about a centre at the origin.
 
     Attributes:
-        outline: (rays, 2) the outline's points in [px].
-        along: (rays, samples, 2) the samples' offsets from them along the normals in [px].
+        samples: (rays, samples, 2) the sample points in [px]: the outline's points plus the
+            offsets ``_RAY_T`` along the normals.
         normals: (rays, 2) unit outward normals.
+        radius: The outline's geometric-mean radius √|det S| in [px].
     """
 
-    outline: np.ndarray
-    along: np.ndarray
+    samples: np.ndarray
     normals: np.ndarray
+    radius: float
+
+
+def _rays(S: np.ndarray, S_inv: np.ndarray, radius: float) -> _Rays:
+    """The rays across the outline u -> S u (``EDGE_RAYS`` of them, evenly spaced in u)."""
+    normals = _UNIT @ S_inv  # normals of the ellipse c + S u map by S⁻ᵀ
+    normals /= np.sqrt(np.einsum("ij,ij->i", normals, normals))[:, None]
+    samples = _RAY_T3 * normals[:, None, :]
+    samples += (_UNIT @ S.T)[:, None, :]
+    return _Rays(samples, normals, radius)
 
 
 def _ray_edges(linear: np.ndarray, offset: np.ndarray, centre: np.ndarray, ray: _Rays,
                m_hat: np.ndarray) -> np.ndarray:
     """(rays,) offset [px] of the edge along each ray's normal from the outline about ``centre``
     (``_NO_EDGE``: none, or the ray leaves the image crop ``linear`` whose corner is ``offset``)."""
-    base = centre - offset + ray.outline
-    maps = (base[:, None, :] + ray.along).astype(np.float32)
+    maps = (ray.samples + (centre - offset)).astype(np.float32)
     h, w = linear.shape[:2]
-    first, final = maps[:, 0], maps[:, -1]  # a ray is a segment: its extremes are its ends
-    lo, hi = np.minimum(first, final), np.maximum(first, final)
-    inside = (lo[:, 0] >= 0) & (lo[:, 1] >= 0) & (hi[:, 0] <= w - 1) & (hi[:, 1] <= h - 1)
+    ends = maps[:, ::maps.shape[1] - 1]  # (rays, 2, 2): a ray is a segment, its extremes its ends
+    inside = ((ends >= 0) & (ends <= (w - 1, h - 1))).all(axis=(1, 2))
     profile = cv2.remap(linear, maps, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    B = 0.5 * (profile[:, -1] + profile[:, -2])  # (rays, 3): 2-2.5 px outside
+    B = profile[:, -2:].sum(axis=1)
+    B *= 0.5  # (rays, 3): 2-2.5 px outside
     step = profile[:, _INSIDE_SAMPLE] - B
-    bb = np.einsum("ij,ij->i", B, B)
-    contrast = np.einsum("ij,ij->i", step, step)
+    bb, contrast, bs = np.einsum("nij,nij->in", np.stack([B, step, B], axis=1),
+                                 np.stack([B, step, step], axis=1))
     mb = B @ m_hat
     det = bb - mb * mb  # Gram determinant of (m̂, B), |m̂| = 1
     unmix = (bb >= UNMIX_FLOOR**2) & (det >= UNMIX_MIN_SIN**2 * bb)
     # The cover is linear in the pixel, p · W + c: unmixed, 1 − p·(B − (m̂·B) m̂)/det; as a
     # step, (p − B)·step/|step|².
-    W = np.where(unmix[:, None], (mb[:, None] * m_hat - B) / np.maximum(det, 1e-12)[:, None],
-                 step / np.maximum(contrast, 1e-12)[:, None])
-    c = np.where(unmix, 1.0, -(B * step).sum(axis=1) / np.maximum(contrast, 1e-12))
-    cover = np.einsum("ntk,nk->nt", profile, W) + c[:, None]
+    den = np.maximum(np.where(unmix, det, contrast), 1e-12)
+    W = np.where(unmix[:, None], mb[:, None] * m_hat - B, step)
+    W /= den[:, None]
+    c = np.where(unmix, 1.0, -bs / den)
+    cover = np.einsum("ntk,nk->nt", profile, W)
+    cover += c[:, None]
     usable = inside & (unmix | ((bb < UNMIX_FLOOR**2) & (contrast >= STEP_MIN_CONTRAST**2)))
     # The outermost fall of the cover through 50 %, interpolated.
-    cross = (cover[:, :-1] >= 0.5) & (cover[:, 1:] < 0.5)
+    above = cover >= 0.5
+    cross = above[:, :-1] > above[:, 1:]
     last = cross.shape[1] - 1 - np.argmax(cross[:, ::-1], axis=1)
-    rows = np.arange(len(cover))
-    a, b = cover[rows, last], cover[rows, last + 1]
+    a, b = np.take_along_axis(cover, np.stack([last, last + 1], axis=1), axis=1).T
     t = _RAY_T[last] + (a - 0.5) / np.maximum(a - b, 1e-12) * float(_RAY_T[1] - _RAY_T[0])
     return np.where(usable & cross.any(axis=1), t, _NO_EDGE)
 
 
-def _normal_equations(A: np.ndarray) -> tuple[float, float, float, float]:
-    """Σ n nᵀ of (k, 2) normals as (xx, xy, yy) and its determinant."""
-    xx, xy, yy = float(A[:, 0] @ A[:, 0]), float(A[:, 0] @ A[:, 1]), float(A[:, 1] @ A[:, 1])
-    return xx, xy, yy, xx * yy - xy * xy
-
-
-def _shift(normals: np.ndarray, t: np.ndarray, on: np.ndarray) -> np.ndarray:
+def _shift(ray: _Rays, t: np.ndarray, on: np.ndarray) -> np.ndarray:
     """Least-squares shift δc [px] of the outline's centre from edge offsets t ≈ n · δc."""
-    A, b = normals[on], t[on]
-    xx, xy, yy, det = _normal_equations(A)
-    gx, gy = float(A[:, 0] @ b), float(A[:, 1] @ b)
+    A = ray.normals[on]
+    (xx, xy), (_, yy) = A.T @ A
+    gx, gy = t[on] @ A
+    det = xx * yy - xy * xy
     return np.array([yy * gx - xy * gy, xx * gy - xy * gx]) / det
 
 
@@ -549,16 +557,18 @@ def _fit_edges_from(linear: np.ndarray, offset: np.ndarray, start: np.ndarray, S
     for _ in range(2):
         t = _ray_edges(linear, offset, centre, ray, m_hat)
         on = np.abs(t) <= gate
+        n_on = np.count_nonzero(on)
         shift = np.zeros(2)
         for _ in range(4):
-            if on.sum() < MIN_EDGE_RAYS:
+            if n_on < MIN_EDGE_RAYS:
                 return None
-            shift = _shift(normals, t, on)
+            shift = _shift(ray, t, on)
             kept = on & (np.abs(t - normals @ shift) <= EDGE_GATE)
-            if (kept == on).all():
+            n_kept = np.count_nonzero(kept)
+            if n_kept == n_on:  # kept lies within on: the same rays
                 break
-            on = kept
-        if on.sum() < MIN_EDGE_RAYS:
+            on, n_on = kept, n_kept
+        if n_on < MIN_EDGE_RAYS:
             return None
         centre = centre + shift
         gate = EDGE_GATE
@@ -571,10 +581,9 @@ def _fit_edges_from(linear: np.ndarray, offset: np.ndarray, start: np.ndarray, S
         return None
     A = normals[on]
     residual = t[on] - A @ shift
-    xx, xy, yy, det = _normal_equations(A)
-    info_inv = np.array([[yy, -xy], [-xy, xx]]) / det
-    sigma2 = max(float(residual @ residual) / max(len(residual) - 2, 1), EDGE_SIGMA_FLOOR**2)
+    (xx, xy), (_, yy) = A.T @ A
+    info_inv = np.array([[yy, -xy], [-xy, xx]]) / (xx * yy - xy * xy)
+    sigma2 = max(float(residual @ residual) / max(n_on - 2, 1), EDGE_SIGMA_FLOOR**2)
     g = -info_inv @ A.sum(axis=0)  # the centre's shift per pixel of radius error
-    radius = math.sqrt(abs(float(S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0])))
-    covariance = sigma2 * info_inv + (RADIUS_SIGMA * radius) ** 2 * np.outer(g, g)
-    return EdgeFit(centre, covariance, int(on.sum()), arc_deg)
+    covariance = sigma2 * info_inv + (RADIUS_SIGMA * ray.radius) ** 2 * np.outer(g, g)
+    return EdgeFit(centre, covariance, n_on, arc_deg)
