@@ -6,7 +6,8 @@ background clusters, seeded by Euclidean k-means. Marker pixels are rare in a fr
 sample takes every pixel near a nominal marker colour (up to a cap) and a random draw of the
 rest. The fitted classifier is then tabulated on a 64³ grid of RGB bins (4 levels a bin), so
 classifying a window or a whole frame is one table lookup a pixel, at the same cost for
-every method. The table is filled lazily: a bin is classified the first time a pixel falls
+every method. At the fit the table is filled for the fitted images' bins and those within
+``NEIGHBOUR_BINS`` of them, at once; any other bin is classified the first time a pixel falls
 in it.
 
 A marker's colour may be absent from the images the model is fitted on (the marker is out
@@ -59,6 +60,11 @@ MIN_PRESENT_PIXELS = 12
 
 
 UNKNOWN = -1  # a table bin not classified yet
+# At a fit the bins within this many bins (per channel, 4 RGB levels each) of the fitted images'
+# are classified at once (~65k bins on the lab pick_place demo): later frames then find two
+# thirds fewer unseen bins, and the classification of a demo costs 0.11 s instead of 0.19 s
+# (CPU; 0.16 s with 5 bins, 0.28 s filling the whole table; on clean 0.01 s either way).
+NEIGHBOUR_BINS = 3
 
 
 @dataclass
@@ -190,6 +196,7 @@ class MarkerColourModel:
                              minlength=M + 1)
         model.present &= counts[1:] >= MIN_PRESENT_PIXELS
         model.marker_table[np.isin(model.marker_table, np.flatnonzero(~model.present) + 1)] = 0
+        model._fill_around_seen()
         return model
 
     def candidates(self, image: np.ndarray, step: int = 4) -> np.ndarray:
@@ -211,21 +218,42 @@ class MarkerColourModel:
         idx |= q[..., 2]
         fresh = self.table[idx] == UNKNOWN
         if fresh.any():  # most windows fall in bins seen before: no sort of their indices
-            unknown = np.unique(idx[fresh])
-            rgb = np.stack([unknown >> 12, (unknown >> 6) & 63, unknown & 63], axis=1) * BIN + (BIN - 1) / 2.0
-            labels = np.asarray(self.clusterer.predict(rgb), dtype=np.int16)
-            self.table[unknown] = labels
-            owner = self.cluster_owner[labels]
-            near = np.linalg.norm(rgb - self.gate_centre[labels], axis=1) <= PIXEL_GATE
-            # The core of each marker's colour is the marker's whatever the cluster.
-            gaps = np.linalg.norm(rgb[:, None, :] - self.nominal[None], axis=2)
-            nearest = np.argmin(gaps, axis=1)
-            core = gaps[np.arange(len(rgb)), nearest] <= CORE_RADIUS
-            owner = np.where(core, nearest, np.where(near, owner, -1))
-            mine = owner >= 0
-            mine[mine] = self.present[owner[mine]]
-            self.marker_table[unknown[mine]] = owner[mine] + 1
+            self._classify(np.unique(idx[fresh]))
         return idx
+
+    def _classify(self, unknown: np.ndarray) -> None:
+        """Fills the table's bins ``unknown`` (flat indices, distinct)."""
+        rgb = np.stack([unknown >> 12, (unknown >> 6) & 63, unknown & 63], axis=1) * BIN + (BIN - 1) / 2.0
+        labels = np.asarray(self.clusterer.predict(rgb), dtype=np.int16)
+        self.table[unknown] = labels
+        owner = self.cluster_owner[labels]
+        near = np.linalg.norm(rgb - self.gate_centre[labels], axis=1) <= PIXEL_GATE
+        # The core of each marker's colour is the marker's whatever the cluster.
+        gaps = np.linalg.norm(rgb[:, None, :] - self.nominal[None], axis=2)
+        nearest = np.argmin(gaps, axis=1)
+        core = gaps[np.arange(len(rgb)), nearest] <= CORE_RADIUS
+        owner = np.where(core, nearest, np.where(near, owner, -1))
+        mine = owner >= 0
+        mine[mine] = self.present[owner[mine]]
+        self.marker_table[unknown[mine]] = owner[mine] + 1
+
+    def _fill_around_seen(self, reach: int = NEIGHBOUR_BINS) -> None:
+        """Classifies, in one pass, every bin within ``reach`` bins (per channel) of a bin
+        already seen: later frames' colours scatter about the fitted ones (noise, shading), and
+        classifying them window by window costs a clusterer call each."""
+        seen = (self.table != UNKNOWN).reshape(64, 64, 64)
+        grown = seen.copy()
+        for axis in range(3):  # a box dilation is separable: one axis at a time
+            base = grown.copy()
+            for d in range(1, reach + 1):
+                lo = [slice(None)] * 3
+                hi = [slice(None)] * 3
+                lo[axis], hi[axis] = slice(d, None), slice(None, -d)
+                grown[tuple(lo)] |= base[tuple(hi)]
+                grown[tuple(hi)] |= base[tuple(lo)]
+        fresh = np.flatnonzero(grown.ravel() & ~seen.ravel())
+        if fresh.size:
+            self._classify(fresh)
 
     def labels(self, image: np.ndarray) -> np.ndarray:
         """Cluster label (h, w) of every pixel of an RGB image or crop (h, w, 3) uint8."""
