@@ -34,10 +34,10 @@ track whose distances to most of the other markers leave their ranges (it took a
 its colour, and the hand moved on) is dropped: a doubtful marker is lost, not measured.
 The glove's rigid pairs (a distance that the tracks show barely changes, e.g. middle
 fingertip to index fingertip or to the wrist) hold the depth of a marker measured in one view,
-or as a partly hidden outline, or predicted: one soft distance constraint per rigid partner
-measured in both views (:meth:`StereoTracker._hold_shape`). A marker measured in one view
-whose position std still exceeds ``ONE_VIEW_SIGMA`` is reported predicted: its depth is a
-guess.
+or showing less than ``HOLD_ARC_DEG`` of its outline, or predicted: one soft distance
+constraint per rigid partner measured in both views (:meth:`StereoTracker._hold_shape`). A
+marker measured in one view whose position std still exceeds ``ONE_VIEW_SIGMA`` is reported
+predicted: its depth is a guess.
 
 Colours: a marker whose colour the first frames do not show (the marker is out of view, or
 markers.json names a colour no marker on the glove has) is *absent* from the colour model
@@ -140,6 +140,11 @@ COMOTION_NOISE = 0.01
 # this [m], twice the ~10 mm a two-view track keeps along its depth at this rig (0.5 px per
 # view, ~26 mm of depth per pixel of disparity); beyond it the depth is a guess, so predicted.
 ONE_VIEW_SIGMA = 0.02
+# A marker showing less of its outline than this [deg] in a view is held by its rigid pairs:
+# the arc fit of a marker hidden by a finger is off by a few tenths of a pixel for frames on
+# end (several millimetres of depth), while a nearly whole outline fixes the depth better
+# than a pair that flexes a few millimetres in a grasp (thumb to wrist, 5 mm).
+HOLD_ARC_DEG = 270.0
 # Unmodelled error [m] of a rigid pair's distance constraint: the partner's estimate beyond its
 # filter covariance (a tracked marker's RMS error is 1.5-2 mm).
 SHAPE_HOLD_NOISE = 0.002
@@ -232,7 +237,7 @@ class _MarkerTrack:
         self.anchor: tuple[np.ndarray, dict[int, np.ndarray]] | None = None
         self.colour: tuple[np.ndarray, np.ndarray] | None = None  # (mean, second moment) [RGB]
         self.colour_inverse: np.ndarray | None = None
-        self.partial = False  # this frame's measurement missed a view or fitted a cut outline
+        self.partial = False  # this frame's measurement missed a view or showed little outline
         self.carried = False
         self.kappa = np.ones(n_views)  # fill ratio κ of a whole blob, per view
 
@@ -514,15 +519,13 @@ class StereoTracker:
             out.append(found)
         return out
 
-    def _choose(self, m: int, candidates: list[list[_Candidate]],
-                predicted: tuple[np.ndarray, np.ndarray] | None = None) -> list[_Candidate | None]:
-        """The candidate each view updates with (None where none is acceptable); ``predicted``
-        is the filter's ``predicted_pixels()`` if the caller has it."""
+    def _choose(self, m: int, candidates: list[list[_Candidate]]) -> list[_Candidate | None]:
+        """The candidate each view updates with (None where none is acceptable)."""
         track = self.tracks[m]
         f = track.filter
-        pred_px, pred_cov = predicted if predicted is not None else f.predicted_pixels()
+        pred_px, pred_cov = f.predicted_pixels()
         C = len(self.cameras)
-        sigma = None  # [m] the position's largest standard deviation, once a pair needs it
+        sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(f.position_covariance))))
         gated: list[list[_Candidate | None]] = []
         for cands, px, cov in zip(candidates, pred_px, pred_cov):
             ok = []
@@ -555,8 +558,6 @@ class StereoTracker:
                 # With one candidate a view and a prediction known to within PAIR_CHECK_SIGMA,
                 # the joint gate pins the pair to one point already; otherwise the pair's own
                 # consistency decides (and gives the point for the path coherence).
-                if single and sigma is None:
-                    sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(f.position_covariance))))
                 p = (f.position if single and sigma < PAIR_CHECK_SIGMA
                      else self._pair_consistent(pix, cov, f.position))
                 if p is None:
@@ -674,10 +675,9 @@ class StereoTracker:
                 images = self._images(m, f.position)
                 windows = self._windows(images, pred_cov)
                 blobs = self._blobs(frames, m, windows)
-                chosen = self._choose(m, self._measure(m, blobs, windows, images, frames),
-                                      (pred_px, pred_cov))
+                chosen = self._choose(m, self._measure(m, blobs, windows, images, frames))
                 n_views = sum(c is not None for c in chosen)
-                track.partial = n_views < C or any(c.measurement.kind != "whole" for c in chosen)
+                track.partial = n_views < C or any(c.measurement.arc_deg < HOLD_ARC_DEG for c in chosen)
                 measured = np.full((C, 2), np.nan)
                 if n_views:
                     pix = np.stack([c.pixel if c is not None else np.full(2, np.nan) for c in chosen])
@@ -798,10 +798,12 @@ class StereoTracker:
 
 
     def _hold_shape(self, status: np.ndarray) -> None:
-        """Holds each tracked marker to its rigid pairs (:meth:`HandShape.rigid`) with the markers
-        measured in both views: one soft distance constraint per pair on its filter. One view's
-        pixels, or two views' at this rig's disparity (~26 mm of depth a pixel), fix a marker's
-        depth poorly; the glove's rigid pairs fix it along the lines to their partners."""
+        """Holds each poorly measured marker (one view, a small arc, or none) to its rigid pairs
+        (:meth:`HandShape.rigid`) with the markers measured in both views: one soft distance
+        constraint per pair on its filter. One view's pixels, or two partly hidden outlines at
+        this rig's disparity (~26 mm of depth a pixel), fix a marker's depth poorly; the glove's
+        rigid pairs fix it along the lines to their partners. A pair out of its gate
+        (``RIGID_GATE``) flexes now, or its partner is off, and is skipped."""
         confident = [n for n, t in enumerate(self.tracks)
                      if status[n] == MEASURED_BOTH and t.filter is not None and not t.tentative]
         if not confident:
