@@ -519,13 +519,15 @@ class StereoTracker:
             out.append(found)
         return out
 
-    def _choose(self, m: int, candidates: list[list[_Candidate]]) -> list[_Candidate | None]:
-        """The candidate each view updates with (None where none is acceptable)."""
+    def _choose(self, m: int, candidates: list[list[_Candidate]],
+                predicted: tuple[np.ndarray, np.ndarray] | None = None) -> list[_Candidate | None]:
+        """The candidate each view updates with (None where none is acceptable); ``predicted``
+        is the filter's ``predicted_pixels()`` if the caller has it."""
         track = self.tracks[m]
         f = track.filter
-        pred_px, pred_cov = f.predicted_pixels()
+        pred_px, pred_cov = predicted if predicted is not None else f.predicted_pixels()
         C = len(self.cameras)
-        sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(f.position_covariance))))
+        sigma = None  # [m] the position's largest standard deviation, once a pair needs it
         gated: list[list[_Candidate | None]] = []
         for cands, px, cov in zip(candidates, pred_px, pred_cov):
             ok = []
@@ -558,6 +560,8 @@ class StereoTracker:
                 # With one candidate a view and a prediction known to within PAIR_CHECK_SIGMA,
                 # the joint gate pins the pair to one point already; otherwise the pair's own
                 # consistency decides (and gives the point for the path coherence).
+                if single and sigma is None:
+                    sigma = float(np.sqrt(np.max(np.linalg.eigvalsh(f.position_covariance))))
                 p = (f.position if single and sigma < PAIR_CHECK_SIGMA
                      else self._pair_consistent(pix, cov, f.position))
                 if p is None:
@@ -675,7 +679,8 @@ class StereoTracker:
                 images = self._images(m, f.position)
                 windows = self._windows(images, pred_cov)
                 blobs = self._blobs(frames, m, windows)
-                chosen = self._choose(m, self._measure(m, blobs, windows, images, frames))
+                chosen = self._choose(m, self._measure(m, blobs, windows, images, frames),
+                                      (pred_px, pred_cov))
                 n_views = sum(c is not None for c in chosen)
                 track.partial = n_views < C or any(c.measurement.arc_deg < HOLD_ARC_DEG for c in chosen)
                 measured = np.full((C, 2), np.nan)
