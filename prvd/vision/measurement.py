@@ -197,10 +197,10 @@ def _outline(blob: Blob) -> tuple[np.ndarray, float] | None:
     contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         return None
-    contour = max(contours, key=len)[:, 0, :].astype(float)
+    outline = max(contours, key=len)
     # Pick's theorem: pixels of the filled region = polygon area + boundary points / 2 + 1.
-    filled = cv2.contourArea(contour.astype(np.float32)) + len(contour) / 2.0 + 1.0
-    contour += (blob.bbox[0], blob.bbox[1])
+    filled = cv2.contourArea(outline) + len(outline) / 2.0 + 1.0
+    contour = outline[:, 0, :] + np.array([blob.bbox[0], blob.bbox[1]], float)
     return contour, filled
 
 
@@ -249,8 +249,12 @@ def measure_blob(
     if not MIN_FILL * kappa <= fill <= MAX_FILL:
         return None
     w, h = image_size
-    on_border = ((points[:, 0] <= 0) | (points[:, 1] <= 0) | (points[:, 0] >= w - 1)
-                 | (points[:, 1] >= h - 1))
+    bx0, by0, bx1, by1 = blob.bbox  # the outline lies in the box: away from the border, none on it
+    if bx0 > 0 and by0 > 0 and bx1 < w and by1 < h:
+        on_border = np.zeros(len(points), bool)
+    else:
+        on_border = ((points[:, 0] <= 0) | (points[:, 1] <= 0) | (points[:, 0] >= w - 1)
+                     | (points[:, 1] >= h - 1))
     whole = _whole(blob, points, filled, fill, on_border, predicted, kappa, pixel_sigma)
     if whole is not None and (image is None or fill >= EDGE_KAPPA):
         return whole
@@ -287,8 +291,9 @@ def _whole(blob: Blob, points: np.ndarray, filled: float, fill: float, on_border
     S_inv, r = _inverse(predicted.shape * math.sqrt(kappa))  # the segmented outline: u -> c + S u
     centroid = (np.asarray(blob.centroid, float) if filled - blob.area < 0.5
                 else points.mean(axis=0))  # holes (highlights): the outline's centre
-    radial = np.linalg.norm((points - centroid) @ S_inv.T, axis=1) * r
-    if np.max(np.abs(radial - radial.mean())) > ROUND_TOL:
+    q = (points - centroid) @ S_inv.T
+    radial = np.sqrt(np.einsum("ij,ij->i", q, q)) * r
+    if np.abs(radial - radial.mean()).max() > ROUND_TOL:
         return None
     return BlobMeasurement(centroid, np.eye(2) * pixel_sigma**2, "whole", float(fill), 360.0, len(points))
 
