@@ -106,6 +106,36 @@ def test_marker_coloured_blob_on_the_table_never_captures_the_track(demo_set, tm
     assert err.max() < 0.01, err.max()  # never pulled towards the blob 1+ cm away
 
 
+def test_marker_coloured_blob_among_the_fingers_at_the_start_is_not_taken(demo_set, tmp_path):
+    demo = _copy(demo_set[2], tmp_path / "rival")
+    m = demo.markers.index("wrist")
+    truth = demo.truth()
+    markers = truth["markers"]
+    # A disc of the wrist marker's own rendered colour and size, fixed in the world where the
+    # hand starts: at the fingers' centre, nearer the other markers than the wrist is, so
+    # it is the tighter hand at the first frame. It stays there while the hand moves off.
+    first = next(demo.frames(demo.cameras[0]))
+    colour = np.median(first[demo.mask(demo.cameras[0], 0) == m + 1], axis=0)
+    fingers = [demo.markers.index(n) for n in ("thumb", "index", "middle", "ring")]
+    spot = markers[0, fingers].mean(axis=0) + np.array([0.0, 0.0, -0.03])
+    assert np.linalg.norm(markers[0, fingers] - spot, axis=1).sum() < np.linalg.norm(
+        markers[0, fingers] - markers[0, m], axis=1).sum()
+
+    def paint(rgb, cam, k):
+        c = demo.rig.camera(cam)
+        u, v = c.project(spot)
+        r = c.K[0, 0] * demo.markers.markers[m].radius / c.to_camera(spot)[2]
+        cv2.circle(rgb, (int(round(u)), int(round(v))), int(round(r)), tuple(int(x) for x in colour), -1)
+
+    _paint(demo, range(demo.n_frames), paint)
+    tracks = track_demo(demo)
+    ok = tracks.status[:, m] <= MEASURED_ONE
+    assert ok.mean() > 0.8  # found once the hand has moved off the disc
+    err = np.linalg.norm(tracks.position[ok, m] - markers[ok, m], axis=1)
+    # Never the disc, 4+ cm from the wrist: within the 10 mm a tracked marker keeps at 640x480.
+    assert err.max() < 0.01, err.max()
+
+
 def test_mp4_input(tmp_path):
     # mp4v's block transform blurs and shifts marker edges by a fraction of a pixel; at 1 m
     # depth a 0.25 px centroid shift per view moves the triangulated point by about

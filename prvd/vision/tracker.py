@@ -124,6 +124,9 @@ _GROW = np.ones((5, 5), np.uint8)  # the marker's colour is taken within 2 px of
 # Fewest markers that start the tracks when none is tracked: one blob of a marker's colour,
 # alone, is no more the hand than any marker-coloured object in the scene.
 MIN_START_MARKERS = 2
+# A start candidate farther than this many marker radii from the chosen one is another object
+# (two blobs of one marker, split by a highlight, lie within a radius of each other).
+RIVAL_GAP = 3.0
 # Frames measured in both views, after the one that found it, before a marker found again by
 # a search is reported: an object of its colour near the hand passes one frame's checks more
 # easily than three frames' gates in a row.
@@ -473,7 +476,34 @@ class StereoTracker:
                 continue
             if all(self.shape.coherent(m, p, idx[idx != m], pts[idx != m]) for m, p in zip(idx, pts)):
                 best, best_key = dict(picked), key
-        return best or {}
+        if not best:
+            return {}
+        # A marker with a rival candidate, another object of its colour that the hand could
+        # hold in its place, is left out of the start: it is searched for again once the hand
+        # moves, and the search takes only a candidate seen to move with the hand.
+        ambiguous = [m for m in best if self._has_rival(m, best, options[m])]
+        if len(best) - len(ambiguous) >= fewest:
+            for m in ambiguous:
+                del best[m]
+        return best
+
+    def _has_rival(self, m: int, chosen: dict, candidates: list) -> bool:
+        """Whether marker ``m`` has a candidate other than its chosen one, farther than
+        ``RIVAL_GAP`` marker radii from it [m], that fits the hand of the other chosen
+        markers as well (within ``hand_radius`` of their median and their learned ranges)."""
+        others = np.array([o for o in chosen if o != m], int)
+        placed = np.array([chosen[o][0] for o in others]).reshape(-1, 3)
+        if not len(others):
+            return False
+        centre = np.median(placed, axis=0)
+        mine = chosen[m][0]
+        for p, _ in candidates:
+            if np.linalg.norm(p - mine) <= RIVAL_GAP * self._radius(m):
+                continue
+            if (np.linalg.norm(p - centre) <= self.config.hand_radius
+                    and self.shape.coherent(m, p, others, placed)):
+                return True
+        return False
 
     def _hand(self, exclude: int, status: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """Indices and (n, 3) positions [m] of the other markers on confirmed tracks measured in
