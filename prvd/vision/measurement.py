@@ -106,6 +106,7 @@ EDGE_KAPPA = 0.95
 _RAY_T = np.arange(-3.0, 2.51, 0.5, dtype=np.float32)
 _INSIDE_SAMPLE = 3  # the sample 1.5 px inside: the marker's level for a step edge
 _RAY_T3 = _RAY_T[None, :, None]
+_ROWS = np.arange(EDGE_RAYS)
 _ANGLES = np.arange(EDGE_RAYS) * (2 * math.pi / EDGE_RAYS)
 _UNIT = np.stack([np.cos(_ANGLES), np.sin(_ANGLES)], axis=1)
 # [px] a fit that moved the centre farther samples its rays again about the new centre (the
@@ -519,8 +520,9 @@ def _ray_edges(linear: np.ndarray, offset: np.ndarray, centre: np.ndarray, ray: 
     B = profile[:, -2:].sum(axis=1)
     B *= 0.5  # (rays, 3): 2-2.5 px outside
     step = profile[:, _INSIDE_SAMPLE] - B
-    bb, contrast, bs = np.einsum("nij,nij->in", np.stack([B, step, B], axis=1),
-                                 np.stack([B, step, step], axis=1))
+    bb = np.einsum("ij,ij->i", B, B)
+    contrast = np.einsum("ij,ij->i", step, step)
+    bs = np.einsum("ij,ij->i", B, step)
     mb = B @ m_hat
     det = bb - mb * mb  # Gram determinant of (m̂, B), |m̂| = 1
     unmix = (bb >= UNMIX_FLOOR**2) & (det >= UNMIX_MIN_SIN**2 * bb)
@@ -537,7 +539,7 @@ def _ray_edges(linear: np.ndarray, offset: np.ndarray, centre: np.ndarray, ray: 
     above = cover >= 0.5
     cross = above[:, :-1] > above[:, 1:]
     last = cross.shape[1] - 1 - np.argmax(cross[:, ::-1], axis=1)
-    a, b = np.take_along_axis(cover, np.stack([last, last + 1], axis=1), axis=1).T
+    a, b = cover[_ROWS, last], cover[_ROWS, last + 1]
     t = _RAY_T[last] + (a - 0.5) / np.maximum(a - b, 1e-12) * float(_RAY_T[1] - _RAY_T[0])
     return np.where(usable & cross.any(axis=1), t, _NO_EDGE)
 
