@@ -14,7 +14,7 @@ from prvd.sim import StereoRigSpec, generate_demo
 from prvd.tracks import LOST, MEASURED_ONE, PREDICTED, Tracks
 from prvd.vision import TrackerConfig, oracle_floor, track_demo, track_error
 from prvd.vision.coherence import MIN_SPAN, SHAPE_MIN_SAMPLES, SHAPE_TOLERANCE, HandShape
-from prvd.vision.tracker import CONFIRM_FRAMES, UnknownMarkerColour
+from prvd.vision.tracker import COMOTION_TRAVEL, CONFIRM_FRAMES, UnknownMarkerColour
 
 GLOVE_RGB = (41, 41, 43)  # the glove's charcoal, as rendered in shade
 
@@ -101,7 +101,11 @@ def test_marker_coloured_blob_on_the_table_never_captures_the_track(demo_set, tm
     _paint(demo, range(demo.n_frames), paint)
     tracks = track_demo(demo)
     ok = tracks.status[:, m] <= MEASURED_ONE
-    assert ok.mean() > 0.95
+    # The blob is a rival at the first frame, so the marker is left out of the start and
+    # found once it has moved with the hand (COMOTION_TRAVEL); from then on it is measured.
+    wrist = truth["markers"][:, demo.markers.index("wrist")]
+    moved = int(np.argmax(np.linalg.norm(wrist - wrist[0], axis=1) > COMOTION_TRAVEL))
+    assert moved > 0 and ok[moved + 5 :].mean() > 0.95
     err = np.linalg.norm(tracks.position[ok, m] - truth["markers"][ok, m], axis=1)
     assert err.max() < 0.01, err.max()  # never pulled towards the blob 1+ cm away
 
