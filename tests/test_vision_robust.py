@@ -19,6 +19,7 @@ from prvd.sim import StereoRigSpec, generate_demo
 from prvd.tracks import MEASURED_BOTH, MEASURED_ONE, Tracks
 from prvd.vision import track_demo
 from prvd.vision.overlay import STATUS_RGB
+from prvd.vision.tracker import COMOTION_TRAVEL
 
 CARD_RGB = (150, 150, 150)  # a grey card, far from every marker colour
 GLOVE_RGB = (41, 41, 43)  # the glove's charcoal, as rendered in shade
@@ -200,7 +201,14 @@ def test_same_coloured_ball_away_from_the_hand_is_never_taken(demo_set, tmp_path
     # 12 cm away: any frame taken from the ball would be 100+ mm off; the thumb's own frames
     # are within the 640x480 rig's depth floor (tests/test_tracking.py's oracle bound).
     assert err.max() < 0.01, err.max()
-    assert measured.mean() > 0.8  # and the thumb is found again after the gap
+    # The ball is a rival at the first frame, so the thumb is left out of the start and found
+    # once it has moved with the hand (COMOTION_TRAVEL); then again after the gap.
+    wrist = truth["markers"][:, src.markers.index("wrist")]
+    moved = int(np.argmax(np.linalg.norm(wrist - wrist[0], axis=1) > COMOTION_TRAVEL))
+    seen = np.ones(len(measured), bool)
+    seen[: moved + 5] = False
+    seen[gap.start : gap.stop + 5] = False
+    assert moved > 0 and measured[seen].mean() > 0.95
 
 
 def test_unknown_marker_colour_is_refused(demo_set, tmp_path, capsys):
