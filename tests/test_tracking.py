@@ -6,6 +6,7 @@ import shutil
 import cv2
 import numpy as np
 import pytest
+from painting import copy_demo, hand_moved, paint_disc, paint_frames, rendered_colour
 
 from prvd.cli import main
 from prvd.demo import DemoReader, frame_name
@@ -45,23 +46,8 @@ def test_tracks_file_round_trip(tracked, tmp_path):
     assert len(rows) == 1 + tracks.status.size
 
 
-def _copy(demo_dir, dest):
-    shutil.copytree(demo_dir, dest)
-    return DemoReader(dest)
-
-
-def _paint(demo, frames, paint):
-    """Rewrites PNG frames of both views: ``paint(image, camera, k)`` edits an RGB copy."""
-    for cam in demo.cameras:
-        for k in frames:
-            path = demo.path / cam / frame_name(k)
-            rgb = cv2.imread(str(path))[:, :, ::-1].copy()
-            paint(rgb, cam, k)
-            cv2.imwrite(str(path), np.ascontiguousarray(rgb[:, :, ::-1]))
-
-
 def test_occlusion_is_bridged_and_remeasured(demo_set, tmp_path):
-    demo = _copy(demo_set[0], tmp_path / "occluded")
+    demo = copy_demo(demo_set[0], tmp_path / "occluded")
     m = demo.markers.index("index")
     gap = range(30, 42)  # 12 frames, 0.8 s at 15 Hz, during the approach
 
@@ -69,7 +55,7 @@ def test_occlusion_is_bridged_and_remeasured(demo_set, tmp_path):
         mask = cv2.dilate((demo.mask(cam, k) == m + 1).astype(np.uint8), np.ones((5, 5), np.uint8))
         rgb[mask.astype(bool)] = GLOVE_RGB
 
-    _paint(demo, gap, hide)
+    paint_frames(demo, gap, hide)
     tracks = track_demo(demo)
     status = tracks.status[:, m]
     assert (status[list(gap)] == PREDICTED).all(), status[list(gap)]
@@ -82,56 +68,40 @@ def test_occlusion_is_bridged_and_remeasured(demo_set, tmp_path):
 
 
 def test_marker_coloured_blob_on_the_table_never_captures_the_track(demo_set, tmp_path):
-    demo = _copy(demo_set[1], tmp_path / "distractor")
+    demo = copy_demo(demo_set[1], tmp_path / "distractor")
     m = demo.markers.index("middle")
     truth = demo.truth()
     # A blob of the middle marker's own rendered colour, lying on the table in the hand's way.
-    k0 = 0
-    first = next(demo.frames(demo.cameras[0]))
-    colour = np.median(first[demo.mask(demo.cameras[0], k0) == m + 1], axis=0)
+    colour = rendered_colour(demo, m)
     spot = np.array([-0.02, -0.03, 0.0])
-    radius_px = {}
-
-    def paint(rgb, cam, k):
-        c = demo.rig.camera(cam)
-        u, v = c.project(spot)
-        r = radius_px.setdefault(cam, c.K[0, 0] * 0.01 / c.to_camera(spot)[2])
-        cv2.circle(rgb, (int(round(u)), int(round(v))), int(round(r)), tuple(int(x) for x in colour), -1)
-
-    _paint(demo, range(demo.n_frames), paint)
+    paint_frames(demo, range(demo.n_frames),
+                 lambda rgb, cam, k: paint_disc(demo, rgb, cam, spot, 0.01, colour))
     tracks = track_demo(demo)
     ok = tracks.status[:, m] <= MEASURED_ONE
     # The blob is a rival at the first frame, so the marker is left out of the start and
     # found once it has moved with the hand (COMOTION_TRAVEL); from then on it is measured.
-    wrist = truth["markers"][:, demo.markers.index("wrist")]
-    moved = int(np.argmax(np.linalg.norm(wrist - wrist[0], axis=1) > COMOTION_TRAVEL))
+    moved = hand_moved(truth, demo.markers, COMOTION_TRAVEL)
     assert moved > 0 and ok[moved + 5 :].mean() > 0.95
     err = np.linalg.norm(tracks.position[ok, m] - truth["markers"][ok, m], axis=1)
     assert err.max() < 0.01, err.max()  # never pulled towards the blob 1+ cm away
 
 
 def test_marker_coloured_blob_among_the_fingers_at_the_start_is_not_taken(demo_set, tmp_path):
-    demo = _copy(demo_set[2], tmp_path / "rival")
+    demo = copy_demo(demo_set[2], tmp_path / "rival")
     m = demo.markers.index("wrist")
     truth = demo.truth()
     markers = truth["markers"]
     # A disc of the wrist marker's own rendered colour and size, fixed in the world where the
     # hand starts: at the fingers' centre, nearer the other markers than the wrist is, so
     # it is the tighter hand at the first frame. It stays there while the hand moves off.
-    first = next(demo.frames(demo.cameras[0]))
-    colour = np.median(first[demo.mask(demo.cameras[0], 0) == m + 1], axis=0)
+    colour = rendered_colour(demo, m)
     fingers = [demo.markers.index(n) for n in ("thumb", "index", "middle", "ring")]
     spot = markers[0, fingers].mean(axis=0) + np.array([0.0, 0.0, -0.03])
     assert np.linalg.norm(markers[0, fingers] - spot, axis=1).sum() < np.linalg.norm(
         markers[0, fingers] - markers[0, m], axis=1).sum()
-
-    def paint(rgb, cam, k):
-        c = demo.rig.camera(cam)
-        u, v = c.project(spot)
-        r = c.K[0, 0] * demo.markers.markers[m].radius / c.to_camera(spot)[2]
-        cv2.circle(rgb, (int(round(u)), int(round(v))), int(round(r)), tuple(int(x) for x in colour), -1)
-
-    _paint(demo, range(demo.n_frames), paint)
+    radius = demo.markers.markers[m].radius
+    paint_frames(demo, range(demo.n_frames),
+                 lambda rgb, cam, k: paint_disc(demo, rgb, cam, spot, radius, colour))
     tracks = track_demo(demo)
     ok = tracks.status[:, m] <= MEASURED_ONE
     assert ok.mean() > 0.8  # found once the hand has moved off the disc
@@ -180,14 +150,14 @@ def test_bad_input(demo_set, tmp_path, capsys):
 def test_marker_never_shown_is_refused(demo_set, tmp_path):
     # A marker hidden in every frame is indistinguishable from a colour no marker on the glove
     # has: the tracker refuses it by name rather than write tracks of a marker never seen.
-    demo = _copy(demo_set[2], tmp_path / "no_ring")
+    demo = copy_demo(demo_set[2], tmp_path / "no_ring")
     m = demo.markers.index("ring")
 
     def hide(rgb, cam, k):
         mask = cv2.dilate((demo.mask(cam, k) == m + 1).astype(np.uint8), np.ones((5, 5), np.uint8))
         rgb[mask.astype(bool)] = GLOVE_RGB
 
-    _paint(demo, range(demo.n_frames), hide)
+    paint_frames(demo, range(demo.n_frames), hide)
     with pytest.raises(UnknownMarkerColour, match=r"marker 'ring' has rgb \[31, 191, 56\]"):
         track_demo(demo)
 
@@ -197,7 +167,7 @@ def test_lens_distortion_through_rig_json(demo_set, tmp_path):
     them and rig.json says so; the tracker must undo it through its projection model."""
     import json
 
-    demo = _copy(demo_set[0], tmp_path / "distorted")
+    demo = copy_demo(demo_set[0], tmp_path / "distorted")
     rig_doc = json.loads((demo.path / "rig.json").read_text())
     dist = [-0.15, 0.05, 0.0005, -0.0003, 0.0]
     maps = {}
@@ -216,7 +186,7 @@ def test_lens_distortion_through_rig_json(demo_set, tmp_path):
     def warp(rgb, cam, k):
         rgb[:] = cv2.remap(rgb.copy(), *maps[cam], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
-    _paint(demo, range(demo.n_frames), warp)
+    paint_frames(demo, range(demo.n_frames), warp)
     tracks = track_demo(DemoReader(demo.path))
     assert (tracks.status <= MEASURED_ONE).mean() > 0.95
     assert track_error(tracks, demo.truth()).rms_mm <= 2.5
@@ -294,22 +264,18 @@ def test_a_lone_marker_coloured_ball_restarts_nothing(demo_set, tmp_path):
     src = DemoReader(demo_set[2])
     m = src.markers.index("thumb")
     truth = src.truth()
-    demo = _copy(src.path, tmp_path / "lone")
-    first = next(demo.frames(demo.cameras[0]))
-    colour = tuple(int(c) for c in np.median(first[demo.mask(demo.cameras[0], 0) == m + 1], axis=0))
+    demo = copy_demo(src.path, tmp_path / "lone")
+    colour = rendered_colour(demo, m)
     spot = truth["markers"][0, m] * np.array([1.0, 1.0, 0.0]) + np.array([0.12, 0.0, 0.012])
     gap = range(30, 45)
 
     def paint(rgb, cam, k):
-        c = demo.rig.camera(cam)
-        u, v = c.project(spot)
-        cv2.circle(rgb, (int(round(u)), int(round(v))), int(round(c.K[0, 0] * 0.01 / c.to_camera(spot)[2])),
-                   colour, -1)
+        paint_disc(demo, rgb, cam, spot, 0.01, colour)
         if k in gap:
             hide = cv2.dilate((demo.mask(cam, k) > 0).astype(np.uint8), np.ones((5, 5), np.uint8))
             rgb[hide.astype(bool)] = GLOVE_RGB
 
-    _paint(demo, range(demo.n_frames), paint)
+    paint_frames(demo, range(demo.n_frames), paint)
     tracks = track_demo(demo)
     assert (tracks.status[list(gap)[-5:]] == LOST).all(), tracks.status[list(gap)]  # all lost
     measured = tracks.status <= MEASURED_ONE

@@ -6,14 +6,14 @@ along the ray by about z² δ / (f b) (the depth floor of ``prvd.vision.triangul
 """
 
 import json
-import shutil
 
 import cv2
 import numpy as np
 import pytest
+from painting import copy_demo, hand_moved, paint_disc, paint_frames, rendered_colour
 
 from prvd.cli import main
-from prvd.demo import DemoReader, frame_name
+from prvd.demo import DemoReader
 from prvd.pipeline import _unusable_frames
 from prvd.sim import StereoRigSpec, generate_demo
 from prvd.tracks import MEASURED_BOTH, MEASURED_ONE, Tracks
@@ -25,21 +25,6 @@ CARD_RGB = (150, 150, 150)  # a grey card, far from every marker colour
 GLOVE_RGB = (41, 41, 43)  # the glove's charcoal, as rendered in shade
 FIT_ERROR_PX = 0.5  # worst centre error of the arc fit on a 6-7 px marker (test_measurement's
 # synthetic discs: 0.22 px mean, under 1 px at the worst over 200 cuts of a 6 px disc)
-
-
-def _copy(demo_dir, dest) -> DemoReader:
-    shutil.copytree(demo_dir, dest)
-    return DemoReader(dest)
-
-
-def _paint(demo: DemoReader, frames, paint, cameras=None) -> None:
-    """Rewrites PNG frames: ``paint(rgb, camera, k)`` edits an RGB copy in place."""
-    for cam in cameras or demo.cameras:
-        for k in frames:
-            path = demo.path / cam / frame_name(k)
-            rgb = cv2.imread(str(path))[:, :, ::-1].copy()
-            paint(rgb, cam, k)
-            cv2.imwrite(str(path), np.ascontiguousarray(rgb[:, :, ::-1]))
 
 
 def _depth_per_px(demo: DemoReader, p: np.ndarray) -> float:
@@ -57,7 +42,7 @@ def test_partly_hidden_marker_is_measured_by_its_visible_arc(demo_set, tmp_path)
     m = src.markers.index("wrist")
     truth = src.truth()
     span = range(20, 45)
-    demo = _copy(src.path, tmp_path / "card")
+    demo = copy_demo(src.path, tmp_path / "card")
     left = demo.cameras[0]
     cam = demo.rig.camera(left)
     hidden = {}
@@ -73,7 +58,7 @@ def test_partly_hidden_marker_is_measured_by_its_visible_arc(demo_set, tmp_path)
         hidden[k] = float((region & (mask == m + 1)).sum() / max((mask == m + 1).sum(), 1))
         rgb[region] = CARD_RGB
 
-    _paint(demo, span, card, cameras=[left])
+    paint_frames(demo, span, card, cameras=[left])
     assert 0.25 <= min(hidden.values()) and max(hidden.values()) <= 0.8  # the card hides what it should
     plain, covered = track_demo(src), track_demo(demo)
     ks = list(span)
@@ -178,22 +163,18 @@ def test_same_coloured_ball_away_from_the_hand_is_never_taken(demo_set, tmp_path
     src = DemoReader(demo_set[1])
     m = src.markers.index("thumb")
     truth = src.truth()
-    demo = _copy(src.path, tmp_path / "ball")
-    first = next(demo.frames(demo.cameras[0]))
-    colour = tuple(int(c) for c in np.median(first[demo.mask(demo.cameras[0], 0) == m + 1], axis=0))
+    demo = copy_demo(src.path, tmp_path / "ball")
+    colour = rendered_colour(demo, m)
     spot = truth["markers"][0, m] * np.array([1.0, 1.0, 0.0]) + np.array([0.12, 0.0, 0.012])
     gap = range(30, 45)
 
     def paint(rgb, camera, k):
-        cam = demo.rig.camera(camera)
-        u, v = cam.project(spot)
-        r = cam.K[0, 0] * 0.01 / cam.to_camera(spot)[2]
-        cv2.circle(rgb, (int(round(u)), int(round(v))), int(round(r)), colour, -1)
+        paint_disc(demo, rgb, camera, spot, 0.01, colour)
         if k in gap:
             hide = cv2.dilate((demo.mask(camera, k) == m + 1).astype(np.uint8), np.ones((5, 5), np.uint8))
             rgb[hide.astype(bool)] = GLOVE_RGB
 
-    _paint(demo, range(demo.n_frames), paint)
+    paint_frames(demo, range(demo.n_frames), paint)
     tracks = track_demo(demo)
     measured = tracks.status[:, m] <= MEASURED_ONE
     assert not measured[list(gap)].any()
@@ -203,8 +184,7 @@ def test_same_coloured_ball_away_from_the_hand_is_never_taken(demo_set, tmp_path
     assert err.max() < 0.01, err.max()
     # The ball is a rival at the first frame, so the thumb is left out of the start and found
     # once it has moved with the hand (COMOTION_TRAVEL); then again after the gap.
-    wrist = truth["markers"][:, src.markers.index("wrist")]
-    moved = int(np.argmax(np.linalg.norm(wrist - wrist[0], axis=1) > COMOTION_TRAVEL))
+    moved = hand_moved(truth, src.markers, COMOTION_TRAVEL)
     seen = np.ones(len(measured), bool)
     seen[: moved + 5] = False
     seen[gap.start : gap.stop + 5] = False
@@ -212,7 +192,7 @@ def test_same_coloured_ball_away_from_the_hand_is_never_taken(demo_set, tmp_path
 
 
 def test_unknown_marker_colour_is_refused(demo_set, tmp_path, capsys):
-    demo = _copy(demo_set[2], tmp_path / "purple")
+    demo = copy_demo(demo_set[2], tmp_path / "purple")
     doc = json.loads((demo.path / "markers.json").read_text())
     doc["markers"][0]["rgb"] = [128, 0, 128]  # no marker on the glove is purple
     (demo.path / "markers.json").write_text(json.dumps(doc))
